@@ -1,0 +1,71 @@
+"""The tactile command C = [ẋ_d, f_d] (thesis eq. 3.2/3.3), as the policy layer produces it.
+
+A ``Command`` is a preallocated, in-place-updated buffer owned by whoever produces it (the skill
+engine or the idle task). The controller pipeline reads it every cycle. Frames: base frame O.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from mios.core.percept import N_JOINTS, Percept, Vec
+
+CARTESIAN = "cartesian"
+JOINT = "joint"
+MODES = (CARTESIAN, JOINT)
+
+# Franka-like default stiffnesses
+K_X_DEFAULT = (2000.0, 2000.0, 2000.0, 150.0, 150.0, 150.0)  # N/m, Nm/rad
+K_Q_DEFAULT = (600.0, 600.0, 600.0, 600.0, 250.0, 150.0, 50.0)  # Nm/rad
+
+
+@dataclass(frozen=True)
+class GripperRequest:
+    """A gripper action requested by a policy; executed by the body asynchronously."""
+
+    action: str  # "move" | "grasp" | "home" | "release"
+    width_m: float = 0.08
+    speed_mps: float = 0.1
+    force_N: float = 20.0
+    epsilon_inner_m: float = 0.005
+    epsilon_outer_m: float = 0.005
+
+
+@dataclass(eq=False)
+class Command:
+    """One cycle's command. Policies write their parts; the pipeline reads all of it."""
+
+    mode: str = CARTESIAN
+    O_T_EE_d: Vec = field(default_factory=lambda: np.eye(4))  # (4,4) desired EE pose
+    O_dP_EE_d: Vec = field(default_factory=lambda: np.zeros(6))  # (6,) desired twist [m/s, rad/s]
+    F_d: Vec = field(default_factory=lambda: np.zeros(6))  # (6,) desired wrench on env (force PID)
+    F_ff: Vec = field(default_factory=lambda: np.zeros(6))  # (6,) feed-forward wrench on env
+    force_axes: Vec = field(default_factory=lambda: np.zeros(6))  # (6,) 1 = force controlled
+    K_x: Vec = field(default_factory=lambda: np.array(K_X_DEFAULT))  # (6,) Cartesian stiffness
+    q_d: Vec = field(default_factory=lambda: np.zeros(N_JOINTS))  # (7,) joint set-point, rad
+    dq_d: Vec = field(default_factory=lambda: np.zeros(N_JOINTS))  # (7,) rad/s
+    K_q: Vec = field(default_factory=lambda: np.array(K_Q_DEFAULT))  # (7,) joint stiffness
+    q_null: Vec = field(default_factory=lambda: np.zeros(N_JOINTS))  # (7,) nullspace posture
+    gripper: GripperRequest | None = None
+    stop: bool = False
+
+    def hold(self, p: Percept) -> None:
+        """Make this a hold-still command at the current pose (the default PA of eq. 3.3)."""
+        self.O_T_EE_d[...] = p.O_T_EE
+        self.O_dP_EE_d[...] = 0.0
+        self.F_d[...] = 0.0
+        self.F_ff[...] = 0.0
+        self.force_axes[...] = 0.0
+        self.q_d[...] = p.q
+        self.dq_d[...] = 0.0
+        self.gripper = None
+        self.stop = False
+
+    def copy_into(self, other: Command) -> None:
+        other.mode = self.mode
+        for name in ("O_T_EE_d", "O_dP_EE_d", "F_d", "F_ff", "force_axes", "K_x", "q_d", "dq_d", "K_q", "q_null"):
+            getattr(other, name)[...] = getattr(self, name)
+        other.gripper = self.gripper
+        other.stop = self.stop

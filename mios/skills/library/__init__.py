@@ -1,0 +1,1 @@
+"""mios.skills.library."""

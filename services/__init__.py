@@ -1,0 +1,1 @@
+"""Separate processes that talk to mios daemons only through their public protocols."""

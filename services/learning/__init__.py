@@ -1,0 +1,1 @@
+"""mios-learn: the learning service (optimisers, fleet engine, knowledge base, metrics)."""
