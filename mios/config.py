@@ -1,0 +1,142 @@
+"""Daemon configuration: a frozen :class:`DaemonConfig` from a TOML file plus CLI overrides.
+
+File layout (``config/robot.toml``): the daemon's keys at the top level or in a ``[daemon]`` table;
+any other table (e.g. ``[scene_parameters]``) is kept verbatim in ``sections`` for the modules
+that own it. Unknown daemon keys and bad values raise :class:`ConfigError` naming the key.
+The token may also come from the environment variable ``MIOS_TOKEN`` (the file/CLI win).
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import tomllib
+from collections.abc import Mapping
+from dataclasses import dataclass, field, fields, replace
+from pathlib import Path
+from types import MappingProxyType
+from typing import Any
+
+from mios.errors import ConfigError
+
+MODES = ("fast", "realtime")
+LOG_LEVELS = ("debug", "info", "warning", "error")
+_NAME = re.compile(r"^[A-Za-z0-9_.\-]{1,64}$")
+
+
+@dataclass(frozen=True)
+class DaemonConfig:
+    name: str = "mios"
+    host: str = "127.0.0.1"
+    port_base: int = 12000  # ws P, gRPC P+1, UDP telemetry P+2
+    mode: str = "realtime"
+    scene: str = "insertion"
+    db: str | None = None  # mongodb://… ; None = embedded store in data_dir
+    data_dir: str | None = None
+    token: str | None = None
+    max_message_bytes: int = 1 << 20
+    log_level: str = "info"
+    sections: Mapping[str, Any] = field(default_factory=lambda: MappingProxyType({}))
+
+    def __post_init__(self) -> None:
+        _check(self)
+
+    @property
+    def ws_port(self) -> int:
+        return self.port_base
+
+    @property
+    def grpc_port(self) -> int:
+        return self.port_base + 1 if self.port_base else 0
+
+    @property
+    def udp_port(self) -> int:
+        return self.port_base + 2 if self.port_base else 0
+
+    def with_overrides(self, **overrides: Any) -> DaemonConfig:
+        """A copy with the given keys replaced (``None`` values are ignored)."""
+        known = {f.name for f in fields(self)} - {"sections"}
+        bad = sorted(set(overrides) - known)
+        if bad:
+            raise ConfigError(f"unknown configuration key {bad[0]!r}", key=bad[0], valid=sorted(known))
+        return replace(self, **{k: v for k, v in overrides.items() if v is not None})
+
+    def public_dict(self) -> dict[str, Any]:
+        """For logs: everything but the token."""
+        d = {f.name: getattr(self, f.name) for f in fields(self) if f.name != "sections"}
+        d["token"] = "***" if self.token else None
+        return d
+
+
+def _bad(key: str, value: Any, valid: str) -> ConfigError:
+    return ConfigError(f"config key {key!r}: invalid value {value!r}; valid: {valid}", key=key, valid=valid)
+
+
+def _check(c: DaemonConfig) -> None:
+    def is_int(v: Any) -> bool:
+        return isinstance(v, int) and not isinstance(v, bool)
+
+    if not isinstance(c.name, str) or not _NAME.match(c.name):
+        raise _bad("name", c.name, "1-64 characters of A-Z a-z 0-9 _ . -")
+    if not isinstance(c.host, str) or not c.host or len(c.host) > 253:
+        raise _bad("host", c.host, "a host name or IP address, e.g. 127.0.0.1")
+    if not is_int(c.port_base) or not (c.port_base == 0 or 1 <= c.port_base <= 65533):
+        raise _bad("port_base", c.port_base, "an integer in 1..65533 (0 = any free ports)")
+    if c.mode not in MODES:
+        raise _bad("mode", c.mode, " | ".join(MODES))
+    if not isinstance(c.scene, str) or not _NAME.match(c.scene):
+        raise _bad("scene", c.scene, "a scene name such as insertion or task_board")
+    if c.db is not None and (
+        not isinstance(c.db, str) or not c.db.startswith(("mongodb://", "mongodb+srv://"))
+    ):
+        raise _bad("db", c.db, "a MongoDB URI (mongodb://host:port/db) or unset")
+    if c.db is not None and c.data_dir is not None:
+        raise ConfigError("config keys 'db' and 'data_dir' are exclusive; give one", key="db")
+    if c.data_dir is not None and (not isinstance(c.data_dir, str) or not c.data_dir):
+        raise _bad("data_dir", c.data_dir, "a directory path")
+    if c.token is not None and (
+        not isinstance(c.token, str) or not 8 <= len(c.token) <= 512 or " " in c.token
+    ):
+        raise _bad("token", "***", "a string of 8..512 characters without spaces")
+    if not is_int(c.max_message_bytes) or not 1024 <= c.max_message_bytes <= 64 << 20:
+        raise _bad("max_message_bytes", c.max_message_bytes, "an integer in 1024..67108864")
+    if c.log_level not in LOG_LEVELS:
+        raise _bad("log_level", c.log_level, " | ".join(LOG_LEVELS))
+
+
+def load_config(
+    path: str | Path | None = None, env: Mapping[str, str] | None = None, **overrides: Any
+) -> DaemonConfig:
+    """Defaults ← file ← ``MIOS_TOKEN`` (if no token yet) ← overrides (non-None values)."""
+    env = os.environ if env is None else env
+    values: dict[str, Any] = {}
+    sections: dict[str, Any] = {}
+    if path is not None:
+        try:
+            data = tomllib.loads(Path(path).read_text())
+        except OSError as exc:
+            raise ConfigError(
+                f"cannot read config file {str(path)!r}: {exc.strerror}", key="config"
+            ) from None
+        except tomllib.TOMLDecodeError as exc:
+            raise ConfigError(f"config file {str(path)!r} is not valid TOML: {exc}", key="config") from None
+        daemon = data.pop("daemon", {})
+        if not isinstance(daemon, dict):
+            raise _bad("daemon", daemon, "a table")
+        for key, value in data.items():
+            (sections if isinstance(value, dict) else values)[key] = value
+        values.update(daemon)
+        base = DaemonConfig()
+        known = {f.name for f in fields(base)} - {"sections"}
+        bad = sorted(set(values) - known)
+        if bad:
+            raise ConfigError(
+                f"unknown config key {bad[0]!r} in {str(path)!r}", key=bad[0], valid=sorted(known)
+            )
+    if values.get("token") is None and overrides.get("token") is None and env.get("MIOS_TOKEN"):
+        values["token"] = env["MIOS_TOKEN"]
+    values.update({k: v for k, v in overrides.items() if v is not None})
+    try:
+        return DaemonConfig(**values, sections=MappingProxyType(sections))
+    except TypeError as exc:
+        raise ConfigError(f"bad configuration: {exc}") from None

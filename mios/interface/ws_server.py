@@ -1,0 +1,139 @@
+"""Websocket server: JSON-RPC 2.0 at ``/``, the MIOS wire format at ``/mios/core``.
+
+* Token (optional): checked during the opening handshake, from ``Authorization: Bearer T`` or the
+  query ``?token=T``; refused with HTTP 401 and a reason in the body.
+* Message size: frames over ``max_message_bytes`` close the connection with 1009 (message too big).
+* Concurrency: each JSON-RPC message is handled in its own task (at most ``MAX_IN_FLIGHT`` per
+  connection), so a blocking ``wait_for_task`` does not hold up other calls; responses are sent
+  as they complete (match them by ``id``). The MIOS endpoint has no ids, so its messages are
+  answered in order, one at a time per connection (MIOS clients use one connection per call).
+* A client that goes away mid-call: the call still runs to completion in the service; its
+  response is dropped. Nothing a client sends can stop the server.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import hmac
+import logging
+from http import HTTPStatus
+from typing import Any
+from urllib.parse import parse_qs, urlsplit
+
+from websockets.asyncio.server import Server, ServerConnection, serve
+from websockets.datastructures import Headers
+from websockets.exceptions import ConnectionClosed
+from websockets.http11 import Request, Response
+
+from mios.interface.jsonrpc import Dispatcher
+from mios.interface.mios_wire import MiosWire
+
+log = logging.getLogger("mios.interface.ws")
+
+MAX_IN_FLIGHT = 32
+JSONRPC_PATH = "/"
+MIOS_PATH = "/mios/core"
+
+
+def check_token(expected: str | None, authorization: str | None, query_token: str | None) -> str | None:
+    """None if authorised, else the reason for refusing."""
+    if not expected:
+        return None
+    given = None
+    if authorization:
+        scheme, _, value = authorization.partition(" ")
+        if scheme.lower() != "bearer" or not value:
+            return 'malformed Authorization header; expected "Bearer <token>"'
+        given = value.strip()
+    elif query_token:
+        given = query_token
+    if given is None:
+        return 'token required: send "Authorization: Bearer <token>" or ?token=<token>'
+    if not hmac.compare_digest(given.encode(), expected.encode()):
+        return "invalid token"
+    return None
+
+
+class WsServer:
+    """Serves one :class:`Dispatcher` over websockets."""
+
+    def __init__(self, dispatcher: Dispatcher, token: str | None = None) -> None:
+        self.dispatcher = dispatcher
+        self.mios = MiosWire(dispatcher)
+        self.token = token
+        self.server: Server | None = None
+        self._calls: set[asyncio.Task[Any]] = set()
+
+    async def start(self, host: str, port: int) -> int:
+        self.server = await serve(
+            self._connection,
+            host,
+            port,
+            max_size=self.dispatcher.max_message_bytes,
+            process_request=self._process_request,
+            compression=None,
+            ping_interval=20,
+            ping_timeout=20,
+        )
+        sock = next(iter(self.server.sockets))
+        return int(sock.getsockname()[1])
+
+    async def close(self) -> None:
+        if self.server is not None:
+            self.server.close()
+            await self.server.wait_closed()
+        if self._calls:
+            await asyncio.wait(set(self._calls), timeout=1.0)
+
+    def _process_request(self, connection: ServerConnection, request: Request) -> Response | None:
+        url = urlsplit(request.path)
+        if url.path not in (JSONRPC_PATH, MIOS_PATH):
+            return _respond(
+                connection, HTTPStatus.NOT_FOUND, f"unknown path {url.path[:100]!r}; use / or /mios/core"
+            )
+        tokens = parse_qs(url.query).get("token")
+        reason = check_token(self.token, request.headers.get("Authorization"), tokens[0] if tokens else None)
+        if reason is not None:
+            log.warning("refused websocket connection from %s: %s", connection.remote_address, reason)
+            return _respond(connection, HTTPStatus.UNAUTHORIZED, reason)
+        return None
+
+    async def _connection(self, ws: ServerConnection) -> None:
+        path = urlsplit(ws.request.path).path if ws.request else JSONRPC_PATH
+        try:
+            if path == MIOS_PATH:
+                async for message in ws:
+                    await self._reply(ws, await self.mios.handle(message))
+            else:
+                slots = asyncio.Semaphore(MAX_IN_FLIGHT)
+                async for message in ws:
+                    await slots.acquire()
+                    task = asyncio.create_task(self._jsonrpc(ws, message, slots))
+                    self._calls.add(task)
+                    task.add_done_callback(self._calls.discard)
+        except ConnectionClosed:
+            pass
+
+    async def _jsonrpc(self, ws: ServerConnection, message: str | bytes, slots: asyncio.Semaphore) -> None:
+        try:
+            reply = await self.dispatcher.handle(message)
+            if reply is not None:
+                await self._reply(ws, reply)
+        except Exception:  # the dispatcher never raises; belt and braces for the server's sake
+            log.exception("unexpected error while handling a websocket message")
+        finally:
+            slots.release()
+
+    @staticmethod
+    async def _reply(ws: ServerConnection, reply: str | bytes) -> None:
+        with contextlib.suppress(ConnectionClosed):  # the client left; the call itself already ran
+            await ws.send(reply if isinstance(reply, str) else reply.decode())
+
+
+def _respond(connection: ServerConnection, status: HTTPStatus, reason: str) -> Response:
+    response = connection.respond(status, reason + "\n")
+    if status == HTTPStatus.UNAUTHORIZED:
+        response.headers = Headers(response.headers)
+        response.headers["WWW-Authenticate"] = 'Bearer realm="mios"'
+    return response
