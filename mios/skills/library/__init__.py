@@ -1,1 +1,13 @@
-"""mios.skills.library."""
+"""mios.skills.library: the concrete skills, each on the taxonomy policy it implements."""
+
+from __future__ import annotations
+
+from mios.skills.library.insertion import Insertion
+from mios.skills.library.joint_move import JointMove
+from mios.skills.library.move import Move
+from mios.skills.library.move_to_contact import MoveToContact
+from mios.skills.skill import Skill
+
+LIBRARY: tuple[type[Skill], ...] = (Move, JointMove, MoveToContact, Insertion)
+
+__all__ = ["LIBRARY", "Insertion", "JointMove", "Move", "MoveToContact"]

@@ -1,0 +1,374 @@
+"""Conditions over Ω and time (thesis §2.1.2): pre-, error and success conditions, transitions.
+
+A condition maps (Ω, t) to [0, 1] (0 = false, 1 = true; ``value``) and to a bool (``check``, which
+is what triggers a state switch). Conditions that refer to a start (timeouts, relative depth) are
+reset with ``initialize(Ω, t)`` when their state or primitive is entered. Each condition carries a
+stable ``code`` and can say why it fired (``reason``), which becomes a skill's error reason.
+
+``check`` is on the 1 kHz path: it reads a few scalars from Ω and allocates no arrays.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+
+import numpy as np
+
+from mios.core.percept import Percept, Vec
+from mios.skills.geometry import rotation_angle_between
+
+
+class Condition:
+    """Base class. Subclasses implement ``check``; ``value`` defaults to the indicator of ``check``."""
+
+    code = "condition"
+
+    def initialize(self, p: Percept, t: float) -> None:
+        """Reset references (start time, start pose) when the owning state is entered."""
+
+    def check(self, p: Percept, t: float) -> bool:
+        raise NotImplementedError
+
+    def value(self, p: Percept, t: float) -> float:
+        return 1.0 if self.check(p, t) else 0.0
+
+    def reason(self, p: Percept, t: float) -> str:
+        return f"{type(self).__name__} is true"
+
+
+class All(Condition):
+    """Conjunction c_1 ∧ … ∧ c_n (an empty conjunction is true)."""
+
+    code = "all"
+
+    def __init__(self, *conditions: Condition) -> None:
+        self.conditions: tuple[Condition, ...] = conditions
+
+    def initialize(self, p: Percept, t: float) -> None:
+        for c in self.conditions:
+            c.initialize(p, t)
+
+    def check(self, p: Percept, t: float) -> bool:
+        return all(c.check(p, t) for c in self.conditions)
+
+    def value(self, p: Percept, t: float) -> float:
+        return min((c.value(p, t) for c in self.conditions), default=1.0)
+
+
+class Any(Condition):
+    """Disjunction c_1 ∨ … ∨ c_n (an empty disjunction is false)."""
+
+    code = "any"
+
+    def __init__(self, *conditions: Condition) -> None:
+        self.conditions: tuple[Condition, ...] = conditions
+
+    def initialize(self, p: Percept, t: float) -> None:
+        for c in self.conditions:
+            c.initialize(p, t)
+
+    def check(self, p: Percept, t: float) -> bool:
+        return any(c.check(p, t) for c in self.conditions)
+
+    def value(self, p: Percept, t: float) -> float:
+        return max((c.value(p, t) for c in self.conditions), default=0.0)
+
+    def reason(self, p: Percept, t: float) -> str:
+        return "; ".join(c.reason(p, t) for c in self.conditions if c.check(p, t))
+
+
+class Not(Condition):
+    def __init__(self, condition: Condition, code: str = "not") -> None:
+        self.condition = condition
+        self.code = code
+
+    def initialize(self, p: Percept, t: float) -> None:
+        self.condition.initialize(p, t)
+
+    def check(self, p: Percept, t: float) -> bool:
+        return not self.condition.check(p, t)
+
+    def value(self, p: Percept, t: float) -> float:
+        return 1.0 - self.condition.value(p, t)
+
+
+class Timeout(Condition):
+    """t − t_start > duration_s (t_start = time of ``initialize``)."""
+
+    code = "t_max_exceeded"
+
+    def __init__(self, duration_s: float) -> None:
+        if not duration_s > 0.0:
+            raise ValueError("duration_s must be > 0")
+        self.duration_s = float(duration_s)
+        self.t_start_s = 0.0
+
+    def initialize(self, p: Percept, t: float) -> None:
+        self.t_start_s = t
+
+    def check(self, p: Percept, t: float) -> bool:
+        return t - self.t_start_s > self.duration_s
+
+    def value(self, p: Percept, t: float) -> float:
+        return min(1.0, max(0.0, (t - self.t_start_s) / self.duration_s))
+
+    def reason(self, p: Percept, t: float) -> str:
+        return f"execution time {t - self.t_start_s:.3f} s exceeded t_max = {self.duration_s:g} s"
+
+
+class ForceAbove(Condition):
+    """‖f_ext‖ > threshold_N, or the component along ``direction`` (base frame, unit) if given.
+
+    ``moment=True`` uses the moment part [Nm] instead of the force part [N].
+    """
+
+    code = "force_above"
+
+    def __init__(
+        self,
+        threshold: float,
+        direction: Sequence[float] | None = None,
+        moment: bool = False,
+        code: str | None = None,
+    ) -> None:
+        self.threshold = float(threshold)
+        self.offset = 3 if moment else 0
+        self.unit = "Nm" if moment else "N"
+        self.direction: tuple[float, float, float] | None = None
+        if direction is not None:
+            d = np.asarray(direction, dtype=np.float64)
+            n = float(np.linalg.norm(d))
+            if d.shape != (3,) or not n > 0.0:
+                raise ValueError("direction must be a non-zero 3-vector")
+            self.direction = (float(d[0]) / n, float(d[1]) / n, float(d[2]) / n)
+        if code is not None:
+            self.code = code
+
+    def measure(self, p: Percept) -> float:
+        f = p.O_F_ext
+        o = self.offset
+        fx, fy, fz = float(f[o]), float(f[o + 1]), float(f[o + 2])
+        if self.direction is None:
+            return math.sqrt(fx * fx + fy * fy + fz * fz)
+        dx, dy, dz = self.direction
+        return fx * dx + fy * dy + fz * dz
+
+    def check(self, p: Percept, t: float) -> bool:
+        return self.measure(p) > self.threshold
+
+    def reason(self, p: Percept, t: float) -> str:
+        what = "|f_ext|" if self.direction is None else "f_ext along the contact direction"
+        if self.offset:
+            what = what.replace("f_ext", "m_ext")
+        return f"{what} = {self.measure(p):.2f} {self.unit} > {self.threshold:g} {self.unit}"
+
+
+class ForceBelow(ForceAbove):
+    code = "force_below"
+
+    def check(self, p: Percept, t: float) -> bool:
+        return self.measure(p) < self.threshold
+
+    def reason(self, p: Percept, t: float) -> str:
+        return f"force {self.measure(p):.2f} {self.unit} < {self.threshold:g} {self.unit}"
+
+
+class InsideROI(Condition):
+    """T_EE ∈ ROI: the end-effector position inside an axis-aligned box in the base frame."""
+
+    code = "inside_roi"
+
+    def __init__(self, lo_m: Sequence[float], hi_m: Sequence[float]) -> None:
+        lo = tuple(float(x) for x in lo_m)
+        hi = tuple(float(x) for x in hi_m)
+        if len(lo) != 3 or len(hi) != 3 or any(a > b for a, b in zip(lo, hi, strict=True)):
+            raise ValueError("ROI bounds must be two 3-vectors with lo <= hi")
+        self.lo_m, self.hi_m = lo, hi
+
+    def check(self, p: Percept, t: float) -> bool:
+        T = p.O_T_EE
+        lo, hi = self.lo_m, self.hi_m
+        return (
+            lo[0] <= float(T[0, 3]) <= hi[0]
+            and lo[1] <= float(T[1, 3]) <= hi[1]
+            and lo[2] <= float(T[2, 3]) <= hi[2]
+        )
+
+    def reason(self, p: Percept, t: float) -> str:
+        x, y, z = (float(v) for v in p.O_T_EE[:3, 3])
+        state = "inside" if self.check(p, t) else "outside"
+        return f"end effector at ({x:.3f}, {y:.3f}, {z:.3f}) m is {state} the ROI {self.lo_m}..{self.hi_m} m"
+
+
+class OutsideROI(InsideROI):
+    code = "roi_left"
+
+    def check(self, p: Percept, t: float) -> bool:
+        return not InsideROI.check(self, p, t)
+
+
+class PoseReached(Condition):
+    """T_EE ∈ U(T_target): per-axis position tolerances in the target frame and an angle tolerance.
+
+    ``target`` is a (4,4) array read on every check (a skill may update it in place).
+    """
+
+    code = "pose_reached"
+
+    def __init__(self, target: Vec, tol_m: Sequence[float] | float, tol_rad: float = math.inf) -> None:
+        if target.shape != (4, 4):
+            raise ValueError("target must be a (4,4) pose")
+        self.target = target
+        tol = (float(tol_m),) * 3 if isinstance(tol_m, int | float) else tuple(float(x) for x in tol_m)
+        if len(tol) != 3 or any(not x >= 0.0 for x in tol):
+            raise ValueError("tol_m must be >= 0 (scalar or 3-vector)")
+        self.tol_m = tol
+        self.tol_rad = float(tol_rad)
+
+    def error_in_target(self, p: Percept) -> tuple[float, float, float]:
+        """EE position relative to the target, in the target frame (m)."""
+        T, G = p.O_T_EE, self.target
+        dx = float(T[0, 3]) - float(G[0, 3])
+        dy = float(T[1, 3]) - float(G[1, 3])
+        dz = float(T[2, 3]) - float(G[2, 3])
+        return (
+            float(G[0, 0]) * dx + float(G[1, 0]) * dy + float(G[2, 0]) * dz,
+            float(G[0, 1]) * dx + float(G[1, 1]) * dy + float(G[2, 1]) * dz,
+            float(G[0, 2]) * dx + float(G[1, 2]) * dy + float(G[2, 2]) * dz,
+        )
+
+    def check(self, p: Percept, t: float) -> bool:
+        ex, ey, ez = self.error_in_target(p)
+        tol = self.tol_m
+        if abs(ex) > tol[0] or abs(ey) > tol[1] or abs(ez) > tol[2]:
+            return False
+        if self.tol_rad == math.inf:
+            return True
+        return rotation_angle_between(p.O_T_EE[:3, :3], self.target[:3, :3]) <= self.tol_rad
+
+    def value(self, p: Percept, t: float) -> float:
+        """Graded: 1 inside the tolerance box, falling off linearly to 0 at 10× the tolerance."""
+        e = self.error_in_target(p)
+        worst = max(abs(x) / max(tol, 1e-9) for x, tol in zip(e, self.tol_m, strict=True))
+        return 1.0 if worst <= 1.0 else max(0.0, 1.0 - (worst - 1.0) / 9.0)
+
+    def reason(self, p: Percept, t: float) -> str:
+        e = self.error_in_target(p)
+        return f"pose error in target frame ({e[0]:.4f}, {e[1]:.4f}, {e[2]:.4f}) m within {self.tol_m} m"
+
+
+class DepthReached(Condition):
+    """(p_EE − p_ref) · axis ≥ depth_m: progress along a base-frame unit ``axis`` from ``origin``.
+
+    With ``origin`` None the EE position at ``initialize`` is the origin (relative depth).
+    """
+
+    code = "depth_reached"
+
+    def __init__(self, axis: Sequence[float], depth_m: float, origin: Sequence[float] | None = None) -> None:
+        a = np.asarray(axis, dtype=np.float64)
+        n = float(np.linalg.norm(a))
+        if a.shape != (3,) or not n > 0.0:
+            raise ValueError("axis must be a non-zero 3-vector")
+        self.axis = (float(a[0]) / n, float(a[1]) / n, float(a[2]) / n)
+        self.depth_m = float(depth_m)
+        self.fixed_origin = origin is not None
+        o = (0.0, 0.0, 0.0) if origin is None else tuple(float(x) for x in origin)
+        if len(o) != 3:
+            raise ValueError("origin must be a 3-vector")
+        self.origin_m: tuple[float, ...] = o
+
+    def initialize(self, p: Percept, t: float) -> None:
+        if not self.fixed_origin:
+            self.origin_m = (float(p.O_T_EE[0, 3]), float(p.O_T_EE[1, 3]), float(p.O_T_EE[2, 3]))
+
+    def depth(self, p: Percept) -> float:
+        T, o, a = p.O_T_EE, self.origin_m, self.axis
+        return (
+            (float(T[0, 3]) - o[0]) * a[0] + (float(T[1, 3]) - o[1]) * a[1] + (float(T[2, 3]) - o[2]) * a[2]
+        )
+
+    def check(self, p: Percept, t: float) -> bool:
+        return self.depth(p) >= self.depth_m
+
+    def reason(self, p: Percept, t: float) -> str:
+        return f"depth {self.depth(p):.4f} m >= {self.depth_m:g} m"
+
+
+class Grasped(Condition):
+    """The gripper reports a grasped object."""
+
+    code = "grasped"
+
+    def check(self, p: Percept, t: float) -> bool:
+        return bool(p.gripper_grasped)
+
+    def reason(self, p: Percept, t: float) -> str:
+        return "gripper holds an object" if p.gripper_grasped else "gripper holds no object"
+
+
+class ObjectLost(Condition):
+    code = "object_lost"
+
+    def check(self, p: Percept, t: float) -> bool:
+        return not p.gripper_grasped
+
+    def reason(self, p: Percept, t: float) -> str:
+        return f"the grasped object was lost (gripper width {p.gripper_width_m * 1e3:.1f} mm)"
+
+
+def default_preconditions(roi_lo_m: Sequence[float], roi_hi_m: Sequence[float]) -> list[Condition]:
+    """C_pre,0 = {T_EE ∈ ROI} (thesis §3.1)."""
+    return [InsideROI(roi_lo_m, roi_hi_m)]
+
+
+def default_error_conditions(
+    f_max_N: float,
+    m_max_Nm: float,
+    roi_lo_m: Sequence[float],
+    roi_hi_m: Sequence[float],
+    t_max_s: float,
+) -> list[Condition]:
+    """C_err,0 = {|f_ext| > f_max, T_EE ∉ ROI, t > t_max} (thesis §3.1)."""
+    return [
+        ForceAbove(f_max_N, code="f_max_exceeded"),
+        ForceAbove(m_max_Nm, moment=True, code="f_max_exceeded"),
+        OutsideROI(roi_lo_m, roi_hi_m),
+        Timeout(t_max_s),
+    ]
+
+
+class Predicate(Condition):
+    """A condition from a function of (Ω, t) — e.g. a policy's latched flag (contact made)."""
+
+    def __init__(self, fn: Callable[[Percept, float], bool], code: str, text: str) -> None:
+        self.fn = fn
+        self.code = code
+        self.text = text
+
+    def check(self, p: Percept, t: float) -> bool:
+        return bool(self.fn(p, t))
+
+    def reason(self, p: Percept, t: float) -> str:
+        return self.text
+
+
+class JointsReached(Condition):
+    """max_i |q_i − q_goal,i| ≤ tol_rad; ``q_goal`` (7,) is read on every check."""
+
+    code = "joints_reached"
+
+    def __init__(self, q_goal: Vec, tol_rad: float) -> None:
+        self.q_goal = q_goal
+        self.tol_rad = float(tol_rad)
+
+    def error(self, p: Percept) -> float:
+        q, g = p.q, self.q_goal
+        return max(abs(float(q[i]) - float(g[i])) for i in range(len(g)))
+
+    def check(self, p: Percept, t: float) -> bool:
+        return self.error(p) <= self.tol_rad
+
+    def reason(self, p: Percept, t: float) -> str:
+        return f"max joint error {self.error(p):.4f} rad (tolerance {self.tol_rad:g} rad)"

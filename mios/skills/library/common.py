@@ -1,0 +1,42 @@
+"""Parameter specs shared by library skills (domains in the spirit of thesis table 4.6)."""
+
+from __future__ import annotations
+
+from mios.skills.parameters import ParamSpec
+
+
+def motion_specs(
+    prefix: str = "", v: tuple[float, float] = (0.2, 0.5), a: tuple[float, float] = (0.5, 1.0)
+) -> tuple[ParamSpec, ...]:
+    """Ẋ_d, Ẍ_d (learnable, table 4.6: [0, 0.5] m/s, [0, 1] rad/s; [0, 1] m/s², [0, 4] rad/s²) and jerk."""
+    return (
+        ParamSpec(
+            f"dX_d{prefix}",
+            v,
+            (0.001, 0.001),
+            (0.5, 1.0),
+            "m/s, rad/s",
+            learnable=True,
+            size=2,
+            description="max translational / rotational speed",
+        ),
+        ParamSpec(
+            f"ddX_d{prefix}",
+            a,
+            (0.01, 0.01),
+            (1.0, 4.0),
+            "m/s², rad/s²",
+            learnable=True,
+            size=2,
+            description="max translational / rotational acceleration",
+        ),
+        ParamSpec(
+            f"dddX_d{prefix}",
+            (5.0, 10.0),
+            (0.1, 0.1),
+            (50.0, 100.0),
+            "m/s³, rad/s³",
+            size=2,
+            description="max translational / rotational jerk",
+        ),
+    )

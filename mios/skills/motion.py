@@ -1,0 +1,201 @@
+"""Jerk-limited point-to-point motion generators (thesis Alg. 4, f_pg) built on ruckig.
+
+``CartesianMotion`` moves the pose set-point on the straight line from the start to the goal
+position while rotating about the fixed axis of R_0^T R_g. Two synchronised scalar path coordinates
+— the travelled distance s (m) and the rotated angle φ (rad) — are planned by ruckig with
+velocity, acceleration and jerk limits, so the limits hold for ‖v‖ and ‖ω‖ themselves (not per
+axis) and both parts arrive together. ``JointMotion`` plans all seven joints synchronised.
+
+The trajectory is computed once in ``initialize``; ``step`` evaluates it at t − t_start, so the
+motion is a pure function of time and arrives exactly (the goal is written verbatim at the end).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+
+import numpy as np
+from ruckig import InputParameter, Result, Ruckig, Trajectory
+
+from mios.control.command import CARTESIAN, JOINT, Command
+from mios.core.percept import N_JOINTS, Percept, Vec
+from mios.errors import SkillError
+from mios.skills import policy as ch
+from mios.skills.geometry import matrix_from_rotvec, rotvec_from_matrix
+from mios.skills.policy import FloatSeq
+
+GoalPose = Vec | Callable[[Percept], Vec]  # (4,4) O_T_EE goal, or computed from Ω at initialize
+
+
+def _limits(values: FloatSeq, n: int, what: str) -> list[float]:
+    out = [float(v) for v in values]
+    if len(out) != n or any(not (math.isfinite(v) and v > 0.0) for v in out):
+        raise ValueError(f"{what} must be {n} positive finite numbers, got {values}")
+    return out
+
+
+class CartesianMotion(ch.Policy):
+    """p2p motion of O_T_EE_d from the measured pose at ``initialize`` to ``goal``.
+
+    Limits are [translational, rotational]: v_max = (m/s, rad/s), a_max = (m/s², rad/s²),
+    j_max = (m/s³, rad/s³).
+    """
+
+    def __init__(
+        self,
+        goal: GoalPose,
+        v_max: FloatSeq,
+        a_max: FloatSeq,
+        j_max: FloatSeq = (5.0, 10.0),
+        name: str | None = None,
+    ) -> None:
+        super().__init__(name)
+        self.claims = {ch.POSE: ch.ALL_AXES}
+        self._goal_source = goal
+        self.v_max = _limits(v_max, 2, "v_max")
+        self.a_max = _limits(a_max, 2, "a_max")
+        self.j_max = _limits(j_max, 2, "j_max")
+        self.O_T_goal = np.eye(4)  # (4,4)
+        self._O_T_0 = np.eye(4)  # (4,4) start pose
+        self._u = (0.0, 0.0, 0.0)  # unit direction of travel, base frame
+        self._k_EE = (0.0, 0.0, 1.0)  # rotation axis in the start EE frame
+        self._k_O = (0.0, 0.0, 1.0)  # rotation axis in the base frame
+        self._R_rel = np.eye(3)  # (3,3) scratch: exp(φ k)
+        self._R = np.eye(3)  # (3,3) scratch: R_0 exp(φ k)
+        self._otg = Ruckig(2)
+        self._inp = InputParameter(2)
+        self._traj = Trajectory(2)
+        self.duration_s = 0.0
+        self.distance_m = 0.0
+        self.angle_rad = 0.0
+        self._done = False
+
+    def initialize(self, p: Percept, t: float) -> None:
+        super().initialize(p, t)
+        goal = self._goal_source(p) if callable(self._goal_source) else self._goal_source
+        if goal.shape != (4, 4) or not np.all(np.isfinite(goal)):
+            raise SkillError(f"{self.name}: goal must be a finite (4,4) pose")
+        self.O_T_goal[...] = goal
+        self._O_T_0[...] = p.O_T_EE
+        d = self.O_T_goal[:3, 3] - self._O_T_0[:3, 3]
+        self.distance_m = float(np.linalg.norm(d))
+        self._u = (
+            (float(d[0]) / self.distance_m, float(d[1]) / self.distance_m, float(d[2]) / self.distance_m)
+            if self.distance_m > 0
+            else (0.0, 0.0, 0.0)
+        )
+        r = rotvec_from_matrix(self._O_T_0[:3, :3].T @ self.O_T_goal[:3, :3])
+        self.angle_rad = math.sqrt(r[0] ** 2 + r[1] ** 2 + r[2] ** 2)
+        if self.angle_rad > 0.0:
+            self._k_EE = (r[0] / self.angle_rad, r[1] / self.angle_rad, r[2] / self.angle_rad)
+        else:
+            self._k_EE = (0.0, 0.0, 1.0)
+        kO = self._O_T_0[:3, :3] @ np.asarray(self._k_EE)
+        self._k_O = (float(kO[0]), float(kO[1]), float(kO[2]))
+        inp = self._inp
+        inp.current_position = [0.0, 0.0]
+        inp.current_velocity = [0.0, 0.0]
+        inp.current_acceleration = [0.0, 0.0]
+        inp.target_position = [self.distance_m, self.angle_rad]
+        inp.target_velocity = [0.0, 0.0]
+        inp.target_acceleration = [0.0, 0.0]
+        inp.max_velocity = self.v_max
+        inp.max_acceleration = self.a_max
+        inp.max_jerk = self.j_max
+        result = self._otg.calculate(inp, self._traj)
+        if result not in (Result.Working, Result.Finished):
+            raise SkillError(f"{self.name}: trajectory generation failed ({result})")
+        self.duration_s = float(self._traj.duration)
+        self._done = False
+
+    def step(self, p: Percept, t: float, c: Command) -> None:
+        c.mode = CARTESIAN
+        tau = t - self.t_start_s
+        if tau >= self.duration_s:
+            c.O_T_EE_d[...] = self.O_T_goal
+            c.O_dP_EE_d.fill(0.0)
+            self._done = True
+            return
+        (s, phi), (ds, dphi), _ = self._traj.at_time(tau)
+        T0, u, T = self._O_T_0, self._u, c.O_T_EE_d
+        T[0, 3] = float(T0[0, 3]) + s * u[0]
+        T[1, 3] = float(T0[1, 3]) + s * u[1]
+        T[2, 3] = float(T0[2, 3]) + s * u[2]
+        k = self._k_EE
+        matrix_from_rotvec(phi * k[0], phi * k[1], phi * k[2], self._R_rel)
+        np.matmul(T0[:3, :3], self._R_rel, out=self._R)
+        T[:3, :3] = self._R
+        kO = self._k_O
+        c.O_dP_EE_d[...] = (ds * u[0], ds * u[1], ds * u[2], dphi * kO[0], dphi * kO[1], dphi * kO[2])
+
+    def done(self, p: Percept, t: float) -> bool:
+        return self._done or t - self.t_start_s >= self.duration_s
+
+    def remaining_s(self, t: float) -> float:
+        return max(0.0, self.duration_s - (t - self.t_start_s))
+
+
+class JointMotion(ch.Policy):
+    """Synchronised 7-DoF p2p motion of q_d from the measured q to ``q_goal`` (rad)."""
+
+    def __init__(
+        self,
+        q_goal: Vec | Callable[[Percept], Vec],
+        v_max: FloatSeq,
+        a_max: FloatSeq,
+        j_max: FloatSeq,
+        name: str | None = None,
+    ) -> None:
+        super().__init__(name)
+        self.claims = {ch.JOINT: ch.ALL_AXES, ch.POSE: ch.ALL_AXES}
+        self._goal_source = q_goal
+        self.v_max = _limits(v_max, N_JOINTS, "v_max")
+        self.a_max = _limits(a_max, N_JOINTS, "a_max")
+        self.j_max = _limits(j_max, N_JOINTS, "j_max")
+        self.q_goal = np.zeros(N_JOINTS)  # (7,) rad
+        self._otg = Ruckig(N_JOINTS)
+        self._inp = InputParameter(N_JOINTS)
+        self._traj = Trajectory(N_JOINTS)
+        self.duration_s = 0.0
+        self._done = False
+
+    def initialize(self, p: Percept, t: float) -> None:
+        super().initialize(p, t)
+        goal = self._goal_source(p) if callable(self._goal_source) else self._goal_source
+        if goal.shape != (N_JOINTS,) or not np.all(np.isfinite(goal)):
+            raise SkillError(f"{self.name}: q_goal must be {N_JOINTS} finite joint angles")
+        self.q_goal[...] = goal
+        inp = self._inp
+        inp.current_position = [float(x) for x in p.q]
+        inp.current_velocity = [0.0] * N_JOINTS
+        inp.current_acceleration = [0.0] * N_JOINTS
+        inp.target_position = [float(x) for x in self.q_goal]
+        inp.target_velocity = [0.0] * N_JOINTS
+        inp.target_acceleration = [0.0] * N_JOINTS
+        inp.max_velocity = self.v_max
+        inp.max_acceleration = self.a_max
+        inp.max_jerk = self.j_max
+        result = self._otg.calculate(inp, self._traj)
+        if result not in (Result.Working, Result.Finished):
+            raise SkillError(f"{self.name}: joint trajectory generation failed ({result})")
+        self.duration_s = float(self._traj.duration)
+        self._done = False
+
+    def configure(self, c: Command) -> None:
+        c.mode = JOINT
+
+    def step(self, p: Percept, t: float, c: Command) -> None:
+        c.mode = JOINT
+        tau = t - self.t_start_s
+        if tau >= self.duration_s:
+            c.q_d[...] = self.q_goal
+            c.dq_d.fill(0.0)
+            self._done = True
+            return
+        q, dq, _ = self._traj.at_time(tau)
+        c.q_d[...] = q
+        c.dq_d[...] = dq
+
+    def done(self, p: Percept, t: float) -> bool:
+        return self._done or t - self.t_start_s >= self.duration_s

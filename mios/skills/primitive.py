@@ -1,0 +1,180 @@
+"""Manipulation primitives (thesis Alg. 3) and the manipulation graph G(P, Δ) of a skill.
+
+A :class:`Primitive` runs several policies in parallel and checks that their commands do not
+contradict (Alg. 3, CheckCommands):
+
+- statically, when it is built: two policies may not write the same exclusive channel (pose,
+  joint set-point, stiffness, gripper) on overlapping axes, e.g. two motion generators;
+- every cycle, after the policies wrote: a desired wrench F_d (force PID) on an axis that is not
+  force-controlled would be fought by the stiff position set-point on that axis — a contradiction.
+
+A contradiction makes ``get_command`` return the reason; the skill then stops (C.stop) in s_e.
+Channels nobody writes keep the default PA (eq. 3.3): the pose set-point held where it was when
+the primitive was entered, zero twist and wrench, no gripper request.
+"""
+
+from __future__ import annotations
+
+import itertools
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from mios.control.command import CARTESIAN, JOINT, Command
+from mios.core.percept import Percept
+from mios.skills import policy as ch
+from mios.skills.conditions import Condition
+from mios.skills.policy import Policy
+
+
+def find_conflict(policies: Sequence[Policy]) -> str | None:
+    """The first pair of policies writing an exclusive channel on the same axes, as a reason."""
+    for i, a in enumerate(policies):
+        for b in policies[i + 1 :]:
+            for channel in ch.EXCLUSIVE:
+                both = set(a.claims.get(channel, ())) & set(b.claims.get(channel, ()))
+                if both:
+                    return (
+                        f"policies {a.name!r} and {b.name!r} both command {channel} "
+                        f"on axes {ch.axes_text(both)}"
+                    )
+    return None
+
+
+class Primitive:
+    """A policy approximator: policies stepped in order (exclusive writers first, offsets last)."""
+
+    def __init__(self, name: str, policies: Sequence[Policy]) -> None:
+        if not name:
+            raise ValueError("a primitive needs a name")
+        self.name = name
+        self.conflict = find_conflict(policies)
+
+        def rank(pol: Policy) -> int:
+            if ch.POSE in pol.claims or ch.JOINT in pol.claims:
+                return 0
+            return 2 if ch.POSE_OFFSET in pol.claims else 1
+
+        self.policies: tuple[Policy, ...] = tuple(sorted(policies, key=rank))
+        claims = [pol.claims for pol in self.policies]
+        self._writes_pose = any(ch.POSE in c for c in claims)
+        self._writes_joint = any(ch.JOINT in c for c in claims)
+        self._offsets_pose = any(ch.POSE_OFFSET in c for c in claims)
+        self._wrench = any(ch.WRENCH_FF in c or ch.WRENCH_D in c for c in claims)
+        self._wrench_d = any(ch.WRENCH_D in c for c in claims)
+        self._hold = np.eye(4)  # (4,4) pose set-point held by the default PA
+        self.t_start_s = 0.0
+
+    def initialize(self, p: Percept, t: float, c: Command) -> None:
+        """Enter the primitive: reset C to the default PA, then let the policies configure it."""
+        self.t_start_s = t
+        if c.mode == JOINT and not self._writes_joint:
+            c.O_T_EE_d[...] = p.O_T_EE  # leaving joint mode: continue from where the arm is
+        c.mode = JOINT if self._writes_joint else CARTESIAN
+        self._hold[...] = c.O_T_EE_d
+        c.q_d[...] = p.q
+        c.dq_d.fill(0.0)
+        c.O_dP_EE_d.fill(0.0)
+        c.F_d.fill(0.0)
+        c.F_ff.fill(0.0)
+        c.force_axes.fill(0.0)
+        for pol in self.policies:
+            pol.initialize(p, t)
+        for pol in self.policies:
+            pol.configure(c)
+
+    def get_command(self, p: Percept, t: float, c: Command) -> str | None:
+        """Write this cycle's command into ``c``; return a contradiction reason or None."""
+        if self.conflict is not None:
+            return self.conflict
+        if self._wrench:
+            c.F_ff.fill(0.0)
+            c.F_d.fill(0.0)
+        if self._offsets_pose and not self._writes_pose:
+            c.O_T_EE_d[...] = self._hold
+            c.O_dP_EE_d.fill(0.0)
+        for pol in self.policies:
+            pol.step(p, t, c)
+        if self._wrench_d:
+            F_d, axes = c.F_d, c.force_axes
+            for i in range(6):
+                if F_d[i] != 0.0 and axes[i] == 0.0:
+                    return (
+                        f"desired wrench F_d on axis {ch.AXIS_NAMES[i]} ({float(F_d[i]):g}) is not "
+                        f"force-controlled and would fight the position set-point (K = {float(c.K_x[i]):g})"
+                    )
+        return None
+
+    def done(self, p: Percept, t: float) -> bool:
+        return all(pol.done(p, t) for pol in self.policies)
+
+    def __repr__(self) -> str:
+        return f"<Primitive {self.name} {list(self.policies)}>"
+
+
+@dataclass(frozen=True)
+class Transition:
+    """δ: switch from ``source`` to ``target`` when ``condition`` holds (None: when source is done)."""
+
+    source: str
+    target: str
+    condition: Condition | None = None
+
+
+class ManipulationGraph:
+    """G(P, Δ): primitives (nodes) and transitions (edges); a node without out-edges is terminal.
+
+    Without explicit transitions the primitives form a chain, each switching when it is done.
+    """
+
+    def __init__(
+        self,
+        primitives: Sequence[Primitive],
+        transitions: Sequence[Transition] | None = None,
+        initial: str | None = None,
+    ) -> None:
+        if not primitives:
+            raise ValueError("a manipulation graph needs at least one primitive")
+        self.nodes: dict[str, Primitive] = {}
+        for prim in primitives:
+            if prim.name in self.nodes:
+                raise ValueError(f"duplicate primitive name {prim.name!r}")
+            self.nodes[prim.name] = prim
+        if transitions is None:
+            transitions = [Transition(a.name, b.name) for a, b in itertools.pairwise(primitives)]
+        self.edges: dict[str, tuple[Transition, ...]] = {name: () for name in self.nodes}
+        for tr in transitions:
+            for end in (tr.source, tr.target):
+                if end not in self.nodes:
+                    raise ValueError(f"transition {tr.source}->{tr.target}: unknown primitive {end!r}")
+            self.edges[tr.source] = (*self.edges[tr.source], tr)
+        self.initial = initial or primitives[0].name
+        if self.initial not in self.nodes:
+            raise ValueError(f"unknown initial primitive {self.initial!r}")
+
+    def next(self, active: Primitive, p: Percept, t: float) -> Primitive | None:
+        """The primitive to switch to now, or None to stay."""
+        edges = self.edges[active.name]
+        if not edges:
+            return None
+        done: bool | None = None
+        for tr in edges:
+            if tr.condition is None:
+                if done is None:
+                    done = active.done(p, t)
+                if done:
+                    return self.nodes[tr.target]
+            elif tr.condition.check(p, t):
+                return self.nodes[tr.target]
+        return None
+
+    def enter(self, prim: Primitive, p: Percept, t: float, c: Command) -> None:
+        """Activate ``prim``: initialize it and the conditions of its out-going transitions."""
+        prim.initialize(p, t, c)
+        for tr in self.edges[prim.name]:
+            if tr.condition is not None:
+                tr.condition.initialize(p, t)
+
+    def is_terminal(self, name: str) -> bool:
+        return not self.edges[name]

@@ -1,0 +1,311 @@
+"""The skill: semantic layer of GGTWreP as a two-level state machine (thesis §3.1, Alg. 2).
+
+Top level: s0 (initial) → s_π (policy state, runs the manipulation graph) → s1 (success) or
+s_e (error). Transitions:
+
+- s0 → s_e when an error condition or a precondition fails (C_pre = ∧ c_pre, incl. the default
+  EE ∈ ROI), s0 → s_π otherwise (the first cycle);
+- s_π → s_e when an error condition fires (C_err = ∨ c_err, incl. the defaults |f_ext| > f_max,
+  EE ∉ ROI, t > t_max), when the active primitive's commands contradict, or when the graph ended
+  in a terminal primitive without success;
+- s_π → s1 when the success condition (C_suc = ∧ c_suc) holds and, unless
+  ``terminate_on_success``, the graph reached its terminal primitive.
+
+A concrete skill sets ``spec`` (type name, object roles, parameter specs) and implements
+``graph(Ω)`` and ``success_conditions(Ω)`` (and optionally more pre-/error conditions and the
+``heuristic``). A skill is pure w.r.t. I/O: ``cycle(Ω)`` reads Ω (time = Ω.time_s) and returns
+its preallocated Command. On termination the command is the default PA (hold the pose where the
+arm is) with ``stop = True``, and ``result`` holds the frozen :class:`SkillResult`.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from types import MappingProxyType
+from typing import Any, ClassVar
+
+from mios.control.command import Command
+from mios.core.percept import Percept, Vec
+from mios.errors import SkillError, ValidationError
+from mios.skills.conditions import Condition, default_error_conditions, default_preconditions
+from mios.skills.geometry import check_pose, position_distance, rotation_angle_between
+from mios.skills.parameters import ParameterSet, ParamSpec, describe_specs
+from mios.skills.primitive import ManipulationGraph, Primitive
+from mios.skills.result import S0, S1, S_PI, SE, CostAccumulator, ErrorReason, SkillResult, check_weights
+
+# Parameters every skill has: the default conditions' limits and the impedance (table 4.6 K).
+COMMON_PARAMETERS: tuple[ParamSpec, ...] = (
+    ParamSpec("t_max_s", 10.0, 0.01, 600.0, "s", description="maximum execution time (error t > t_max)"),
+    ParamSpec("f_max_N", 60.0, 0.0, 150.0, "N", description="maximum external force ‖f_ext‖"),
+    ParamSpec("m_max_Nm", 15.0, 0.0, 40.0, "Nm", description="maximum external moment ‖m_ext‖"),
+    ParamSpec("roi_min_m", (-1.0, -1.0, -0.3), -2.0, 2.0, "m", size=3, description="ROI box, base frame"),
+    ParamSpec("roi_max_m", (1.0, 1.0, 1.5), -2.0, 2.0, "m", size=3, description="ROI box, base frame"),
+    ParamSpec(
+        "K_x",
+        (2000.0, 2000.0, 2000.0, 150.0, 150.0, 150.0),
+        0.0,
+        (3000.0, 3000.0, 3000.0, 300.0, 300.0, 300.0),
+        "N/m, Nm/rad",
+        size=6,
+        description="Cartesian stiffness [x y z rx ry rz]",
+    ),
+)
+
+
+@dataclass(frozen=True)
+class SkillSpec:
+    """The class-level description of a skill type (what ``list_skills`` reports)."""
+
+    name: str
+    roles: tuple[str, ...]
+    parameters: tuple[ParamSpec, ...]
+    description: str = ""
+    aliases: tuple[str, ...] = ()
+
+    def describe(self) -> dict[str, Any]:
+        return {
+            "skill": self.name,
+            "objects": list(self.roles),
+            "parameters": describe_specs(self.parameters),
+            "description": self.description,
+        }
+
+
+@dataclass(frozen=True)
+class SkillObject:
+    """An object bound to a role: its pose O_T_OB (4,4, read-only) and further properties."""
+
+    name: str
+    O_T_OB: Vec
+    properties: Mapping[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        T = check_pose(self.O_T_OB, f"objects.{self.name}.O_T_OB")
+        T.setflags(write=False)
+        object.__setattr__(self, "O_T_OB", T)
+        object.__setattr__(self, "properties", MappingProxyType(dict(self.properties)))
+
+
+def as_object(role: str, value: Any) -> SkillObject:
+    """Accept a SkillObject, a (4,4) pose / 16 column-major numbers, or {"O_T_OB": …, props…}."""
+    if isinstance(value, SkillObject):
+        return value
+    if isinstance(value, Mapping):
+        props = dict(value)
+        name = str(props.pop("name", role))
+        if "O_T_OB" not in props:
+            raise ValidationError(f"objects.{role}", "object record has no O_T_OB pose")
+        return SkillObject(name, check_pose(props.pop("O_T_OB"), f"objects.{role}.O_T_OB"), props)
+    return SkillObject(role, check_pose(value, f"objects.{role}"))
+
+
+class Skill:
+    """Base class of all skills (see module docstring). Subclasses set ``spec``."""
+
+    spec: ClassVar[SkillSpec]
+    terminate_on_success: ClassVar[bool] = True
+    # after the terminal primitive is done, wait this long (s) for the success condition
+    settle_s: ClassVar[float] = 0.5
+
+    def __init__(
+        self,
+        objects: Mapping[str, Any] | None = None,
+        parameters: Mapping[str, Any] | ParameterSet | None = None,
+        name: str | None = None,
+        cost_weights: Mapping[str, float] | None = None,
+    ) -> None:
+        spec = self.spec
+        given = dict(objects or {})
+        unknown = sorted(set(given) - set(spec.roles))
+        if unknown:
+            raise ValidationError(
+                f"objects.{unknown[0]}", f"unknown role for skill {spec.name}", valid=list(spec.roles)
+            )
+        missing = [r for r in spec.roles if r not in given]
+        if missing:
+            raise ValidationError(
+                f"objects.{missing[0]}", f"skill {spec.name} needs this role", valid=list(spec.roles)
+            )
+        self.objects: Mapping[str, SkillObject] = MappingProxyType(
+            {role: as_object(role, given[role]) for role in spec.roles}
+        )
+        if isinstance(parameters, ParameterSet):
+            parameters = parameters.to_dict()
+        self.params = ParameterSet(spec.parameters, parameters)
+        self.cost_weights = check_weights(cost_weights)
+        self.name = name or spec.name
+        self.command = Command()
+        self.state = S0
+        self.result: SkillResult | None = None
+        self.success = False
+        self.active: Primitive | None = None
+        self._graph: ManipulationGraph | None = None
+        self._pre: list[Condition] = []
+        self._err: list[Condition] = []
+        self._suc: list[Condition] = []
+        self._visited: list[str] = []
+        self._costs = CostAccumulator()
+        self._t_start = 0.0
+        self._t_terminal_done: float | None = None
+        self.given_parameters = frozenset(parameters or ())
+        self._validate()
+
+    # ---- hooks for concrete skills -------------------------------------------------------
+    def _validate(self) -> None:
+        """Cross-check parameters and objects at construction (raise ValidationError)."""
+
+    def graph(self, p: Percept) -> ManipulationGraph:
+        raise NotImplementedError
+
+    def success_conditions(self, p: Percept) -> list[Condition]:
+        raise NotImplementedError
+
+    def preconditions(self, p: Percept) -> list[Condition]:
+        return []
+
+    def error_conditions(self, p: Percept) -> list[Condition]:
+        return []
+
+    def heuristic(self, p: Percept) -> float:
+        """Distance to the goal (learning heuristic); by default 0."""
+        return 0.0
+
+    # ---- helpers ---------------------------------------------------------------------------
+    def pose(self, role: str) -> Vec:
+        return self.objects[role].O_T_OB
+
+    @staticmethod
+    def pose_distance(p: Percept, O_T_goal: Vec, rot_weight_m_per_rad: float = 0.1) -> float:
+        """‖p_EE − p_goal‖ + w · ∠(R_EE, R_goal): a scalar goal distance (m)."""
+        d = position_distance(p.O_T_EE, O_T_goal)
+        return d + rot_weight_m_per_rad * rotation_angle_between(p.O_T_EE[:3, :3], O_T_goal[:3, :3])
+
+    # ---- the real-time part (Alg. 2) ------------------------------------------------------
+    @property
+    def finished(self) -> bool:
+        return self.state in (S1, SE)
+
+    def initialize(self, p: Percept) -> None:
+        """Alg. 2 Initialize: build the graph and the conditions from Ω (at the first cycle)."""
+        t = p.time_s
+        self._t_start = t
+        self.state = S0
+        self.success = False
+        self.result = None
+        self._visited = []
+        self._t_terminal_done = None
+        prm = self.params
+        roi_lo, roi_hi = tuple(prm.vector("roi_min_m")), tuple(prm.vector("roi_max_m"))
+        self._pre = default_preconditions(roi_lo, roi_hi) + self.preconditions(p)
+        self._err = default_error_conditions(
+            prm.scalar("f_max_N"), prm.scalar("m_max_Nm"), roi_lo, roi_hi, prm.scalar("t_max_s")
+        ) + self.error_conditions(p)
+        self._suc = self.success_conditions(p)
+        self._graph = self.graph(p)
+        for cond in (*self._pre, *self._err, *self._suc):
+            cond.initialize(p, t)
+        self.command.hold(p)
+        self.command.K_x[...] = prm.vector("K_x")
+        self.command.mode = "cartesian"
+        self._costs.reset(t)
+
+    def cycle(self, p: Percept) -> Command:
+        """One skill cycle: returns the command for this Ω (the skill's own, reused buffer)."""
+        c = self.command
+        if self.state == S1 or self.state == SE:
+            return c
+        t = p.time_s
+        c.gripper = None
+        if self.state == S0:
+            if self._graph is None:
+                try:
+                    self.initialize(p)
+                except SkillError as exc:
+                    self._t_start = t
+                    self._costs.reset(t)
+                    return self._terminate(p, t, SE, "initialize_failed", exc.message)
+            for cond in self._pre:
+                if not cond.check(p, t):
+                    return self._terminate(p, t, SE, "precondition_failed", cond.reason(p, t))
+            for cond in self._err:
+                if cond.check(p, t):
+                    return self._terminate(p, t, SE, cond.code, cond.reason(p, t))
+            self.state = S_PI
+            self._enter(self._graph.nodes[self._graph.initial], p, t)  # type: ignore[union-attr]
+        self._costs.update(p, t)
+        for cond in self._err:
+            if cond.check(p, t):
+                return self._terminate(p, t, SE, cond.code, cond.reason(p, t))
+        if not self.success:
+            self.success = all(cond.check(p, t) for cond in self._suc)
+        graph, active = self._graph, self.active
+        if graph is None or active is None:
+            raise SkillError(f"skill {self.name}: cycle in s_pi without an active primitive")
+        if self.success and self.terminate_on_success:
+            return self._terminate(p, t, S1)
+        nxt = graph.next(active, p, t)
+        if nxt is not None:
+            self._enter(nxt, p, t)
+            active = nxt
+        elif graph.is_terminal(active.name) and active.done(p, t):
+            if self.success:
+                return self._terminate(p, t, S1)
+            if self._t_terminal_done is None:
+                self._t_terminal_done = t
+            if t - self._t_terminal_done >= self.settle_s:
+                return self._terminate(
+                    p,
+                    t,
+                    SE,
+                    "no_success",
+                    f"primitive {active.name!r} finished without meeting the success condition",
+                )
+        reason = active.get_command(p, t, c)
+        if reason is not None:
+            return self._terminate(p, t, SE, "command_contradiction", reason)
+        return c
+
+    def abort(self, p: Percept, reason: str = "stopped by request", code: str = "stopped") -> Command:
+        """Stop now (task stop): s_e with the given reason, holding the pose where the arm is."""
+        if not self.finished:
+            self._terminate(p, p.time_s, SE, code, reason)
+        return self.command
+
+    def _enter(self, prim: Primitive, p: Percept, t: float) -> None:
+        if self._graph is None:
+            raise SkillError(f"skill {self.name}: no manipulation graph (initialize first)")
+        self.command.K_x[...] = self.params.vector("K_x")
+        self._graph.enter(prim, p, t, self.command)
+        self.active = prim
+        self._visited.append(prim.name)
+
+    def _terminate(self, p: Percept, t: float, state: str, code: str = "", message: str = "") -> Command:
+        c = self.command
+        c.hold(p)
+        c.stop = True
+        self.state = state
+        self.success = state == S1
+        costs = self._costs.terms(t)
+        h = float(self.heuristic(p))
+        self.result = SkillResult(
+            skill=self.spec.name,
+            name=self.name,
+            success=self.success,
+            state=state,
+            error=None if state == S1 else ErrorReason(code, message),
+            duration_s=max(0.0, t - self._t_start),
+            cost=costs,
+            heuristic=h if math.isfinite(h) else float("inf"),
+            performance=sum(costs[k] * w for k, w in self.cost_weights.items()),
+            t_start_s=self._t_start,
+            t_end_s=t,
+            primitives=tuple(self._visited),
+            parameters=self.params.to_dict(),
+        )
+        return c
+
+    @classmethod
+    def describe(cls) -> dict[str, Any]:
+        return cls.spec.describe()

@@ -1,0 +1,134 @@
+"""Sinusoidal / Lissajous wiggles on the wrench and on the twist (thesis π_d,17/27/28).
+
+Per axis i (x y z rx ry rz, base frame): w_i(t) = a_i sin(2π f_i (t − t_0) + φ_i). Different
+frequencies on two axes trace a Lissajous figure, the classic way to overcome friction and jamming
+in insertion. ``LissajousWrench`` adds w(t) to the feed-forward wrench F_ff (N, Nm); with
+``force_controlled=True`` it adds to F_d on axes put under force control instead.
+``LissajousTwist`` adds the twist w(t) (m/s, rad/s) on top of the pose set-point, i.e. the set-point
+is offset by ∫w = a/(2πf) (cos φ − cos(2πf(t − t_0) + φ)); rotations are applied in the base frame.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from mios.control.command import Command
+from mios.core.percept import Percept
+from mios.skills import policy as ch
+from mios.skills.geometry import matrix_from_rotvec
+from mios.skills.policy import FloatSeq
+
+TWO_PI = 2.0 * math.pi
+
+
+def _six(values: FloatSeq | float, what: str, nonneg: bool) -> tuple[float, ...]:
+    vals = (float(values),) * 6 if isinstance(values, int | float) else tuple(float(v) for v in values)
+    if len(vals) != 6 or any(not math.isfinite(v) or (nonneg and v < 0.0) for v in vals):
+        raise ValueError(f"{what} must be 6 finite numbers{' >= 0' if nonneg else ''}, got {values}")
+    return vals
+
+
+class _Wiggle(ch.Policy):
+    def __init__(
+        self,
+        amplitude: FloatSeq | float,
+        frequency_Hz: FloatSeq | float,
+        phase_rad: FloatSeq | float = 0.0,
+        name: str | None = None,
+    ) -> None:
+        super().__init__(name)
+        self.amplitude = _six(amplitude, "amplitude", nonneg=True)
+        self.frequency_Hz = _six(frequency_Hz, "frequency_Hz", nonneg=True)
+        self.phase_rad = _six(phase_rad, "phase_rad", nonneg=False)
+        # axes with a non-zero amplitude: (axis, a, ω = 2πf, φ); the cycle loops over these only
+        self.active: tuple[tuple[int, float, float, float], ...] = tuple(
+            (i, a, TWO_PI * f, ph)
+            for i, (a, f, ph) in enumerate(
+                zip(self.amplitude, self.frequency_Hz, self.phase_rad, strict=True)
+            )
+            if a > 0.0
+        )
+
+    def signal(self, i: int, t: float) -> float:
+        """w_i(t) for axis i (the wiggle itself, for analysis and tests)."""
+        a, f, ph = self.amplitude[i], self.frequency_Hz[i], self.phase_rad[i]
+        return a * math.sin(TWO_PI * f * (t - self.t_start_s) + ph)
+
+    def done(self, p: Percept, t: float) -> bool:
+        return True  # a wiggle has no end of its own
+
+
+class LissajousWrench(_Wiggle):
+    """Adds a(t) = a sin(2πft + φ) to F_ff (or to F_d on force-controlled axes)."""
+
+    def __init__(
+        self,
+        amplitude: FloatSeq | float,
+        frequency_Hz: FloatSeq | float,
+        phase_rad: FloatSeq | float = 0.0,
+        force_controlled: bool = False,
+        name: str | None = None,
+    ) -> None:
+        super().__init__(amplitude, frequency_Hz, phase_rad, name)
+        axes = tuple(i for i, *_ in self.active)
+        self.force_controlled = force_controlled
+        self.claims = {ch.WRENCH_D: axes, ch.FORCE_AXES: axes} if force_controlled else {ch.WRENCH_FF: axes}
+
+    def configure(self, c: Command) -> None:
+        if self.force_controlled:
+            for i, *_ in self.active:
+                c.force_axes[i] = 1.0
+
+    def step(self, p: Percept, t: float, c: Command) -> None:
+        tau = t - self.t_start_s
+        F = c.F_d if self.force_controlled else c.F_ff
+        for i, a, w, ph in self.active:
+            F[i] += a * math.sin(w * tau + ph)
+
+
+class LissajousTwist(_Wiggle):
+    """Adds the twist a sin(2πft + φ) (m/s, rad/s) to the motion of the pose set-point."""
+
+    def __init__(
+        self,
+        amplitude: FloatSeq | float,
+        frequency_Hz: FloatSeq | float,
+        phase_rad: FloatSeq | float = 0.0,
+        name: str | None = None,
+    ) -> None:
+        super().__init__(amplitude, frequency_Hz, phase_rad, name)
+        for i, _, w, _ in self.active:
+            if w <= 0.0:
+                raise ValueError(f"axis {ch.AXIS_NAMES[i]}: a twist wiggle needs a frequency > 0")
+        self.claims = {ch.POSE_OFFSET: tuple(i for i, *_ in self.active)}
+        self._off = [0.0] * 6  # pose offset ∫w dt, (6,) [m, rad]
+        self._rot = any(i >= 3 for i, *_ in self.active)
+        self._R_off = np.eye(3)  # (3,3) scratch
+        self._R = np.eye(3)  # (3,3) scratch
+
+    def offset(self, t: float) -> list[float]:
+        """The set-point offset ∫_0^t w dτ per axis (m, rad) at time t."""
+        tau = t - self.t_start_s
+        off = self._off
+        for k in range(6):
+            off[k] = 0.0
+        for i, a, w, ph in self.active:
+            off[i] = a / w * (math.cos(ph) - math.cos(w * tau + ph))
+        return off
+
+    def step(self, p: Percept, t: float, c: Command) -> None:
+        tau = t - self.t_start_s
+        off = self.offset(t)
+        T = c.O_T_EE_d
+        T[0, 3] += off[0]
+        T[1, 3] += off[1]
+        T[2, 3] += off[2]
+        if self._rot:
+            matrix_from_rotvec(off[3], off[4], off[5], self._R_off)
+            np.matmul(self._R_off, T[:3, :3], out=self._R)
+            T[:3, :3] = self._R
+        dP = c.O_dP_EE_d
+        for i, a, w, ph in self.active:
+            dP[i] += a * math.sin(w * tau + ph)
