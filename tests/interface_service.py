@@ -227,3 +227,40 @@ class InMemoryService:
 
     async def clear_error(self) -> dict[str, Any]:
         return {"mode": "idle"}
+
+
+class RunningInterface:
+    """Runs ``start_interface`` for an :class:`InMemoryService` on an event loop in a thread."""
+
+    def __init__(self, **config: Any) -> None:
+        from mios.config import DaemonConfig
+
+        self.config = DaemonConfig(port_base=0, **config)
+        self.loop = asyncio.new_event_loop()
+        self.thread = threading.Thread(target=self.loop.run_forever, name="test-interface", daemon=True)
+        self.thread.start()
+        self.service: InMemoryService = self.run(self._make_service())
+        from mios.interface.server import start_interface
+
+        self.handle = self.run(start_interface(self.service, self.config))
+
+    @staticmethod
+    async def _make_service() -> InMemoryService:
+        return InMemoryService()
+
+    def run(self, coro: Any, timeout: float = 10.0) -> Any:
+        return asyncio.run_coroutine_threadsafe(coro, self.loop).result(timeout)
+
+    @property
+    def ws_url(self) -> str:
+        return str(self.handle.ws_url)
+
+    @property
+    def grpc_target(self) -> str:
+        return f"127.0.0.1:{self.handle.grpc_port}"
+
+    def close(self) -> None:
+        self.run(self.handle.close())
+        self.loop.call_soon_threadsafe(self.loop.stop)
+        self.thread.join(5)
+        self.loop.close()

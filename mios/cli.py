@@ -1,0 +1,139 @@
+"""The ``mios`` command: ``serve``, ``call``, ``telemetry`` (see INTERFACES.md)."""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import inspect
+import json
+import sys
+from collections.abc import Sequence
+from typing import Any, TextIO
+
+from mios.config import LOG_LEVELS, MODES, load_config
+from mios.errors import MiosError
+
+DEFAULT_URL = "ws://127.0.0.1:12000"
+
+
+def _parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="mios", description="MIOS robot operating daemon")
+    sub = ap.add_subparsers(dest="command", required=True)
+
+    s = sub.add_parser("serve", help="run one daemon (one robot)")
+    s.add_argument("--config", help="TOML config file (e.g. config/robot.toml)")
+    s.add_argument("--name")
+    s.add_argument("--host", help="bind address (default 127.0.0.1)")
+    s.add_argument("--port-base", type=int, help="ws P, gRPC P+1, UDP P+2 (default 12000)")
+    s.add_argument("--mode", choices=MODES)
+    s.add_argument("--scene")
+    store = s.add_mutually_exclusive_group()
+    store.add_argument("--db", help="MongoDB URI")
+    store.add_argument("--data-dir", help="directory of the embedded store")
+    s.add_argument("--token", help="shared token required on every connection (or env MIOS_TOKEN)")
+    s.add_argument("--max-message-bytes", type=int)
+    s.add_argument("--log-level", choices=LOG_LEVELS)
+
+    c = sub.add_parser("call", help="one JSON-RPC call; prints the result as JSON")
+    c.add_argument("method")
+    c.add_argument("params", nargs="?", help="JSON object of parameters")
+    c.add_argument("--url", default=DEFAULT_URL)
+    c.add_argument("--token", help="default: env MIOS_TOKEN")
+    c.add_argument("--timeout", type=float, default=600.0, help="s to wait for the answer")
+
+    t = sub.add_parser("telemetry", help="subscribe to UDP telemetry and print or record frames")
+    t.add_argument("--url", default=DEFAULT_URL)
+    t.add_argument("--rate", type=float, default=10.0, help="Hz, up to 1000")
+    t.add_argument("--fields", help="comma-separated subset of get_state's fields")
+    t.add_argument("--duration", type=float, help="s (default: until Ctrl-C)")
+    t.add_argument("--out", help="write JSON lines to this file instead of stdout")
+    t.add_argument("--encoding", choices=("json", "protobuf"), default="json")
+    t.add_argument("--token", help="default: env MIOS_TOKEN")
+    return ap
+
+
+def _serve(args: argparse.Namespace) -> int:
+    config = load_config(
+        args.config,
+        name=args.name,
+        host=args.host,
+        port_base=args.port_base,
+        mode=args.mode,
+        scene=args.scene,
+        db=args.db,
+        data_dir=args.data_dir,
+        token=args.token,
+        max_message_bytes=args.max_message_bytes,
+        log_level=args.log_level,
+    )
+    from mios.daemon import serve  # written by the daemon core; imported only when serving
+
+    result: Any = serve(config)
+    if inspect.isawaitable(result):
+        result = asyncio.run(_await(result))
+    return int(result) if isinstance(result, int) else 0
+
+
+async def _await(aw: Any) -> Any:
+    return await aw
+
+
+def _call(args: argparse.Namespace) -> int:
+    from mios.interface.client import RpcClient
+
+    params = None
+    if args.params:
+        try:
+            params = json.loads(args.params)
+        except json.JSONDecodeError as exc:
+            print(f"error: params is not valid JSON: {exc}", file=sys.stderr)
+            return 2
+        if not isinstance(params, dict):
+            print("error: params must be a JSON object (by-name parameters)", file=sys.stderr)
+            return 2
+    with RpcClient(args.url, args.token, timeout=args.timeout) as client:
+        result = client.call(args.method, params)
+    print(json.dumps(result, indent=2))
+    return 0
+
+
+def _telemetry(args: argparse.Namespace) -> int:
+    from mios.telemetry.client import TelemetryClient
+
+    fields = [f.strip() for f in args.fields.split(",") if f.strip()] if args.fields else None
+    out: TextIO = open(args.out, "w") if args.out else sys.stdout  # noqa: SIM115 (closed below)
+    client = TelemetryClient(
+        args.url, rate=args.rate, fields=fields, encoding=args.encoding, token=args.token
+    )
+    try:
+        loss = client.run(args.duration, lambda f: print(json.dumps(f), file=out))
+    except KeyboardInterrupt:
+        loss = client.loss
+    finally:
+        if args.out:
+            out.close()
+    print(
+        f"received {loss.received} frames, lost {loss.lost} ({100 * loss.loss_fraction:.3f} %), "
+        f"out of order {loss.out_of_order}",
+        file=sys.stderr,
+    )
+    return 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    handlers = {"serve": _serve, "call": _call, "telemetry": _telemetry}
+    try:
+        return handlers[args.command](args)
+    except MiosError as err:
+        print(f"error: {err.message}", file=sys.stderr)
+        remote = err.data.get("remote")
+        if isinstance(remote, dict) and remote.get("valid") is not None:
+            print(f"valid: {json.dumps(remote['valid'])}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())
