@@ -14,7 +14,8 @@ from mios.core.percept import N_JOINTS, Percept, Vec
 
 CARTESIAN = "cartesian"
 JOINT = "joint"
-MODES = (CARTESIAN, JOINT)
+ADAPTIVE = "adaptive"
+MODES = (CARTESIAN, JOINT, ADAPTIVE)
 
 # Franka-like default stiffnesses
 K_X_DEFAULT = (2000.0, 2000.0, 2000.0, 150.0, 150.0, 150.0)  # N/m, Nm/rad
@@ -65,7 +66,18 @@ class Command:
 
     def copy_into(self, other: Command) -> None:
         other.mode = self.mode
-        for name in ("O_T_EE_d", "O_dP_EE_d", "F_d", "F_ff", "force_axes", "K_x", "q_d", "dq_d", "K_q", "q_null"):
+        for name in (
+            "O_T_EE_d",
+            "O_dP_EE_d",
+            "F_d",
+            "F_ff",
+            "force_axes",
+            "K_x",
+            "q_d",
+            "dq_d",
+            "K_q",
+            "q_null",
+        ):
             getattr(other, name)[...] = getattr(self, name)
         other.gripper = self.gripper
         other.stop = self.stop

@@ -138,9 +138,7 @@ def pose_from_column_major(values: Any, field_name: str = "O_T_EE") -> Vec:
     except (TypeError, ValueError) as exc:
         raise ValidationError(field_name, "must be 16 numbers (4x4, column-major)") from exc
     if arr.shape != (16,):
-        raise ValidationError(
-            field_name, f"must have 16 elements (4x4, column-major), got shape {arr.shape}"
-        )
+        raise ValidationError(field_name, f"must have 16 elements (4x4, column-major), got shape {arr.shape}")
     if not np.all(np.isfinite(arr)):
         raise ValidationError(field_name, "contains NaN or infinity")
     T = arr.reshape(4, 4).T.copy()

@@ -1,0 +1,195 @@
+"""The simulated Franka Hand: width servo, speed-limited motion, force-limited grasp, detection.
+
+Finger 1 is driven by a position servo; the URDF's mimic equality couples finger 2. A grasp
+closes at the requested speed and squeezes with the requested force; it succeeds when the fingers
+stall on an object within [width - ε_inner, width + ε_outer]. A successful grasp of a graspable
+body holds it firmly (a weld between hand and object at the pose where it was grasped), as a
+70 N grasp does on the real hand; opening the gripper releases it.
+"""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+
+from mios.body.panda_mjcf import GRIPPER_ACTUATOR, GRIPPER_FORCE_MAX_N
+from mios.body.protocol import GripperStatus
+from mios.body.scenes.base import ENV_CONAFFINITY, HELD_CONAFFINITY
+from mios.control.command import GripperRequest
+from mios.errors import ValidationError
+from mios.model.assets import FINGER_JOINTS
+
+WIDTH_MAX_M = 0.08
+SPEED_MAX_MPS = 0.1
+STALL_SPEED_MPS = 0.002
+STALL_CYCLES = 30
+
+
+class SimGripper:
+    def __init__(self, model: mujoco.MjModel, data: mujoco.MjData, graspable: tuple[str, ...]) -> None:
+        self.m, self.d = model, data
+        self._act = model.actuator(GRIPPER_ACTUATOR).id
+        j1, j2 = (model.joint(n).id for n in FINGER_JOINTS)
+        self._q = (model.jnt_qposadr[j1], model.jnt_qposadr[j2])
+        self._v = (model.jnt_dofadr[j1], model.jnt_dofadr[j2])
+        self._finger_bodies = {model.body("panda_leftfinger").id, model.body("panda_rightfinger").id}
+        self._hand = model.body("panda_hand").id
+        self._objects = {model.body(n).id: n for n in graspable}
+        self._welds = {n: model.equality(f"grasp_{n}").id for n in graspable}
+        self.grasped: str | None = None
+        self._req: GripperRequest | None = None
+        self._target = 0.0  # servo set-point per finger, m
+        self._goal = 0.0
+        self._stall = 0
+        self.last_action: str | None = None
+        self.last_success: bool | None = None
+
+    def width(self) -> float:
+        return float(self.d.qpos[self._q[0]] + self.d.qpos[self._q[1]])
+
+    def reset(self, width_m: float, grasped: str | None) -> None:
+        half = width_m / 2
+        self.d.qpos[self._q[0]] = half
+        self.d.qpos[self._q[1]] = half
+        self._req = None
+        self._target = self._goal = half
+        self.d.ctrl[self._act] = half
+        self.m.actuator_forcerange[self._act] = [-GRIPPER_FORCE_MAX_N / 2, GRIPPER_FORCE_MAX_N / 2]
+        self._release()
+        if grasped is not None:
+            self._place_in_hand(grasped)
+            self._weld(grasped)
+            self.m.actuator_forcerange[self._act] = [-10.0, 10.0]
+            self._target = self._goal = half - 0.002
+
+    def _place_in_hand(self, name: str) -> None:
+        """Put a free body at the TCP, its axis along the tool z axis (initial grasp of a scene)."""
+        mujoco.mj_kinematics(self.m, self.d)
+        bid = self.m.body(name).id
+        tcp = self.m.body("panda_hand_tcp").id
+        R = self.d.xmat[tcp].reshape(3, 3)
+        half_len = float(self.m.geom_size[self.m.body_geomadr[bid]][1])
+        from mios.body.scenes.insertion import GRIP_FROM_TOP_M
+
+        pos = self.d.xpos[tcp] + R[:, 2] * (half_len - GRIP_FROM_TOP_M)
+        adr = self.m.jnt_qposadr[self.m.body_jntadr[bid]]
+        self.d.qpos[adr : adr + 3] = pos
+        quat = np.zeros(4)
+        mujoco.mju_mat2Quat(quat, R.ravel())
+        self.d.qpos[adr + 3 : adr + 7] = quat
+        mujoco.mj_kinematics(self.m, self.d)
+
+    def _weld(self, name: str) -> None:
+        """Hold ``name`` where it is relative to the hand."""
+        m, d = self.m, self.d
+        bid = m.body(name).id
+        eq = self._welds[name]
+        R1 = d.xmat[self._hand].reshape(3, 3)
+        p_rel = R1.T @ (d.xpos[bid] - d.xpos[self._hand])
+        q1, q2, q1inv, qrel = np.zeros(4), np.zeros(4), np.zeros(4), np.zeros(4)
+        mujoco.mju_mat2Quat(q1, d.xmat[self._hand])
+        mujoco.mju_mat2Quat(q2, d.xmat[bid])
+        mujoco.mju_negQuat(q1inv, q1)
+        mujoco.mju_mulQuat(qrel, q1inv, q2)
+        m.eq_data[eq, :] = 0.0
+        m.eq_data[eq, 3:6] = p_rel
+        m.eq_data[eq, 6:10] = qrel
+        m.eq_data[eq, 10] = 1.0
+        d.eq_active[eq] = 1
+        self._set_held_contacts(bid, held=True)
+        self.grasped = name
+
+    def _set_held_contacts(self, bid: int, held: bool) -> None:
+        start, n = self.m.body_geomadr[bid], self.m.body_geomnum[bid]
+        self.m.geom_conaffinity[start : start + n] = HELD_CONAFFINITY if held else ENV_CONAFFINITY
+
+    def _release(self) -> None:
+        for eq in self._welds.values():
+            self.d.eq_active[eq] = 0
+        for bid in self._objects:
+            self._set_held_contacts(bid, held=False)
+        self.grasped = None
+
+    def start(self, req: GripperRequest) -> None:
+        if req.action not in ("move", "grasp", "home", "release"):
+            raise ValidationError(
+                "action", f"unknown gripper action {req.action!r}", valid=["move", "grasp", "home", "release"]
+            )
+        width = WIDTH_MAX_M if req.action == "home" else req.width_m
+        if req.action == "release":
+            width = min(WIDTH_MAX_M, self.width() + 0.02) if req.width_m <= 0 else req.width_m
+        if not 0.0 <= width <= WIDTH_MAX_M:
+            raise ValidationError(
+                "width", f"{width} m is outside the gripper's range", valid=[0.0, WIDTH_MAX_M]
+            )
+        if not 0.0 < req.speed_mps <= SPEED_MAX_MPS:
+            raise ValidationError(
+                "speed", f"{req.speed_mps} m/s is out of range", valid=[0.001, SPEED_MAX_MPS]
+            )
+        if not 0.0 <= req.force_N <= GRIPPER_FORCE_MAX_N:
+            raise ValidationError(
+                "force", f"{req.force_N} N is out of range", valid=[0.0, GRIPPER_FORCE_MAX_N]
+            )
+        self._req = req
+        self._stall = 0
+        if req.action == "grasp":
+            self._goal = max(0.0, width / 2 - 0.006)  # squeeze past the object: force-limited
+            self.m.actuator_forcerange[self._act] = [-req.force_N / 2, req.force_N / 2]
+        else:
+            self._release()
+            self._goal = width / 2
+            self.m.actuator_forcerange[self._act] = [-GRIPPER_FORCE_MAX_N / 2, GRIPPER_FORCE_MAX_N / 2]
+        self._target = self.d.qpos[self._q[0]]
+
+    def step(self) -> None:
+        req = self._req
+        if req is not None:
+            dmax = req.speed_mps / 2 * self.m.opt.timestep
+            self._target += float(np.clip(self._goal - self._target, -dmax, dmax))
+            v = abs(self.d.qvel[self._v[0]]) + abs(self.d.qvel[self._v[1]])
+            arrived = abs(self._target - self._goal) < 1e-9
+            self._stall = self._stall + 1 if v < STALL_SPEED_MPS and (arrived or req.action == "grasp") else 0
+            if self._stall >= STALL_CYCLES and (arrived or self._target_blocked()):
+                self._finish(req)
+        self.d.ctrl[self._act] = self._target
+
+    def _target_blocked(self) -> bool:
+        return abs(self._target - self.d.qpos[self._q[0]]) > 0.001
+
+    def _finish(self, req: GripperRequest) -> None:
+        w = self.width()
+        self._req = None
+        self.last_action = req.action
+        if req.action == "grasp":
+            ok = req.width_m - req.epsilon_inner_m <= w <= req.width_m + req.epsilon_outer_m
+            obj = self._between_fingers() if ok else None
+            if obj is not None:
+                self._weld(obj)
+            self.last_success = ok
+            if not ok:  # nothing held: stop squeezing
+                self._goal = self._target = self.d.qpos[self._q[0]]
+        else:
+            self.last_success = abs(w - 2 * self._goal) < 0.002
+
+    def _between_fingers(self) -> str | None:
+        touching: dict[int, set[int]] = {}
+        d, m = self.d, self.m
+        for i in range(d.ncon):
+            c = d.contact[i]
+            b1, b2 = m.geom_bodyid[c.geom[0]], m.geom_bodyid[c.geom[1]]
+            for a, b in ((b1, b2), (b2, b1)):
+                if a in self._finger_bodies and b in self._objects:
+                    touching.setdefault(b, set()).add(a)
+        for bid, fingers in touching.items():
+            if len(fingers) == 2:
+                return self._objects[bid]
+        return None
+
+    def status(self) -> GripperStatus:
+        return GripperStatus(
+            busy=self._req is not None,
+            width_m=self.width(),
+            grasped=self.grasped is not None,
+            last_action=self.last_action,
+            last_success=self.last_success,
+        )

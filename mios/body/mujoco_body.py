@@ -1,0 +1,247 @@
+"""The simulated Panda: a MuJoCo plant behind the Body protocol, behaving like Franka's FCI.
+
+- torque interface with gravity compensated inside the body; joint torque limits
+  [87,87,87,87,12,12,12] Nm and a torque-rate limit (1000 Nm/s, as libfranka's rate limiter);
+- estimated external torque τ_ext (the constraint and applied generalised forces on the arm:
+  contacts, held payloads, pushes), as the real robot's model-based estimate;
+- a two-finger gripper (move / grasp with force / home / release) with grasp detection; a detected
+  grasp holds the object firmly (a weld, released when the gripper opens);
+- joint position and velocity limits end in an error with the brakes engaged, never in a
+  simulation that runs through them; non-finite torques are refused the same way;
+- parametric scenes (see :mod:`mios.body.scenes`), reset with a seed and overrides.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import mujoco
+import numpy as np
+
+from mios.body.gripper import SimGripper
+from mios.body.panda_mjcf import BRAKE_PREFIX, DT_S, TCP_SITE, panda_spec
+from mios.body.protocol import GripperStatus
+from mios.body.scenes import make_scene
+from mios.body.scenes.base import describe_params, resolve_params
+from mios.control.command import GripperRequest
+from mios.core.percept import N_JOINTS, Percept, Vec
+from mios.errors import BodyError
+from mios.model.assets import ARM_JOINTS
+from mios.model.panda import DQ_MAX_RADPS, TAU_MAX_NM
+
+TAU_RATE_MAX_NMPS = 1000.0
+Q_LIMIT_MARGIN_RAD = 0.005
+
+
+class MujocoBody:
+    """A simulated Panda in a scene. Not thread-safe: the core loop's thread owns it."""
+
+    dt_s = DT_S
+
+    def __init__(
+        self, scene: str = "insertion", overrides: dict[str, Any] | None = None, seed: int = 0
+    ) -> None:
+        self.scene = make_scene(scene)
+        self._params = resolve_params(self.scene, overrides)
+        self._geometry_key: tuple[float, ...] | None = None
+        self._tau_prev = np.zeros(N_JOINTS)
+        self._tau_cmd = np.zeros(N_JOINTS)
+        self._error: str | None = None
+        self._brakes = False
+        self.placement: dict[str, Any] = {}
+        self.seed = seed
+        self.reset(seed, overrides)
+
+    # --- scene -----------------------------------------------------------------------------------
+    def _compile(self) -> None:
+        spec = panda_spec()
+        self.scene.build(spec, self._params)
+        for name in self.scene.graspable:
+            eq = spec.add_equality()
+            eq.name = f"grasp_{name}"
+            eq.type = mujoco.mjtEq.mjEQ_WELD
+            eq.objtype = mujoco.mjtObj.mjOBJ_BODY
+            eq.name1 = "panda_hand"
+            eq.name2 = name
+            eq.active = False
+        try:
+            self.model = spec.compile()
+        except Exception as exc:
+            raise BodyError(f"scene {self.scene.name!r} does not compile: {exc}") from exc
+        self.data = mujoco.MjData(self.model)
+        m = self.model
+        self._qadr = np.array([m.jnt_qposadr[m.joint(j).id] for j in ARM_JOINTS])
+        self._dadr = np.array([m.jnt_dofadr[m.joint(j).id] for j in ARM_JOINTS])
+        if not (np.all(self._qadr == self._qadr[0] + np.arange(7)) and np.all(self._dadr == np.arange(7))):
+            raise BodyError("the arm joints are expected first and contiguous in the MuJoCo model")
+        self._q_min = m.jnt_range[[m.joint(j).id for j in ARM_JOINTS], 0].copy()
+        self._q_max = m.jnt_range[[m.joint(j).id for j in ARM_JOINTS], 1].copy()
+        self._brake_eq = np.array([m.equality(BRAKE_PREFIX + j).id for j in ARM_JOINTS])
+        self._site = m.site(TCP_SITE).id
+        self.gripper_sim = SimGripper(m, self.data, self.scene.graspable)
+        self._xfrc_body = -1
+
+    def reset(self, seed: int | None = None, overrides: dict[str, Any] | None = None) -> dict[str, Any]:
+        """Put the scene back to its initial state (new random placement from ``seed``)."""
+        if overrides is not None:
+            self._params = resolve_params(self.scene, {**overrides})
+        if seed is not None:
+            self.seed = int(seed)
+        key = tuple(self._params[k] for k, s in self.scene.params.items() if s.geometry)
+        if key != self._geometry_key:
+            self._compile()
+            self._geometry_key = key
+        m, d = self.model, self.data
+        mujoco.mj_resetData(m, d)
+        rng = np.random.default_rng(self.seed)
+        self.placement = self.scene.place(m, d, self._params, rng)
+        init = self.scene.initial(self._params)
+        d.qpos[self._qadr] = init.q
+        self.gripper_sim.reset(init.gripper_width_m, init.grasped)
+        self._error = None
+        self._brakes = False
+        d.eq_active[self._brake_eq] = 0
+        self._tau_prev[:] = 0.0
+        self._tau_cmd[:] = 0.0
+        d.ctrl[:N_JOINTS] = 0.0
+        mujoco.mj_forward(m, d)
+        return self.scene_info()
+
+    def scene_info(self) -> dict[str, Any]:
+        return {
+            "scene": self.scene.name,
+            "seed": self.seed,
+            "parameters": describe_params(self.scene, self._params),
+            "placement": self.placement,
+            "objects": {
+                o.name: {"O_T_OB": list(o.O_T_OB), **o.properties} for o in self.scene.objects(self._params)
+            },
+        }
+
+    def scene_metrics(self) -> dict[str, float]:
+        return self.scene.metrics(self.model, self.data)
+
+    @property
+    def params(self) -> dict[str, float]:
+        return dict(self._params)
+
+    # --- Body protocol ---------------------------------------------------------------------------
+    @property
+    def error(self) -> str | None:
+        return self._error
+
+    def read(self, p: Percept) -> None:
+        d = self.data
+        p.time_s = d.time
+        p.q[:] = d.qpos[self._qadr]
+        p.dq[:] = d.qvel[self._dadr]
+        p.tau_J[:] = self._tau_cmd
+        # external generalised forces on the arm: contacts and payload (constraint forces, minus
+        # the brakes' own holding torque) plus forces applied from outside
+        np.add(d.qfrc_constraint[:N_JOINTS], d.qfrc_applied[:N_JOINTS], out=p.tau_ext)
+        if self._brakes:
+            p.tau_ext[:] = 0.0
+        if self._xfrc_body >= 0:
+            p.tau_ext += self._xfrc_tau
+        p.gripper_width_m = self.gripper_sim.width()
+        p.gripper_grasped = self.gripper_sim.grasped is not None
+        p.body_error = self._error
+        p.brakes_locked = self._brakes
+
+    def control(self, tau_d: Vec) -> None:
+        d = self.data
+        if self._error is None and not self._brakes:
+            if not np.all(np.isfinite(tau_d)):
+                self._fault("non-finite joint torque command refused")
+            else:
+                step = TAU_RATE_MAX_NMPS * DT_S
+                np.clip(tau_d, self._tau_prev - step, self._tau_prev + step, out=self._tau_cmd)
+                np.clip(self._tau_cmd, -TAU_MAX_NM, TAU_MAX_NM, out=self._tau_cmd)
+        if self._error is not None or self._brakes:
+            self._tau_cmd[:] = 0.0
+        self._tau_prev[:] = self._tau_cmd
+        d.ctrl[:N_JOINTS] = self._tau_cmd
+        self.gripper_sim.step()
+        mujoco.mj_step(self.model, d)
+        if self._error is None:
+            self._check_limits()
+
+    def _check_limits(self) -> None:
+        q = self.data.qpos[self._qadr]
+        dq = self.data.qvel[self._dadr]
+        if np.any(q < self._q_min + Q_LIMIT_MARGIN_RAD) or np.any(q > self._q_max - Q_LIMIT_MARGIN_RAD):
+            j = int(
+                np.argmax(
+                    np.maximum(self._q_min + Q_LIMIT_MARGIN_RAD - q, q - self._q_max + Q_LIMIT_MARGIN_RAD)
+                )
+            )
+            self._fault(f"joint_position_limits_violation: joint {j + 1} at {q[j]:.4f} rad")
+        elif np.any(np.abs(dq) > DQ_MAX_RADPS):
+            j = int(np.argmax(np.abs(dq) / DQ_MAX_RADPS))
+            self._fault(f"joint_velocity_limits_violation: joint {j + 1} at {dq[j]:.3f} rad/s")
+        elif not np.all(np.isfinite(self.data.qacc)):
+            self._fault("simulation diverged")
+
+    def _fault(self, reason: str) -> None:
+        self._error = reason
+        self._engage_brakes()
+
+    def _engage_brakes(self) -> None:
+        m, d = self.model, self.data
+        for i, eq in enumerate(self._brake_eq):
+            m.eq_data[eq, :] = 0.0
+            m.eq_data[eq, 0] = d.qpos[self._qadr[i]]
+        d.qvel[self._dadr] = 0.0
+        d.eq_active[self._brake_eq] = 1
+
+    def lock_brakes(self) -> None:
+        if not self._brakes:
+            self._brakes = True
+            self._engage_brakes()
+
+    def unlock_brakes(self) -> None:
+        if self._error is not None:
+            raise BodyError(f"cannot unlock the brakes while in error ({self._error}); clear the error first")
+        self._brakes = False
+        self.data.eq_active[self._brake_eq] = 0
+
+    def clear_error(self) -> None:
+        """Leave the error state; the arm stays braked until the brakes are unlocked."""
+        if self._error is not None:
+            self._error = None
+            self._brakes = True
+
+    def gripper(self, request: GripperRequest) -> None:
+        self.gripper_sim.start(request)
+
+    def gripper_status(self) -> GripperStatus:
+        return self.gripper_sim.status()
+
+    # --- simulation-only helpers -----------------------------------------------------------------
+    def apply_wrench(self, body: str, O_F_N: Vec | None) -> None:
+        """Apply an external wrench [F (N), M (Nm)] at ``body``'s origin, base frame (None clears).
+
+        The projected joint torque is part of τ_ext, as a real push would be.
+        """
+        m, d = self.model, self.data
+        d.xfrc_applied[:] = 0.0
+        self._xfrc_body = -1
+        if O_F_N is None:
+            return
+        bid = m.body(body).id
+        d.xfrc_applied[bid] = O_F_N
+        self._xfrc_body = bid
+        jacp = np.zeros((3, m.nv))
+        jacr = np.zeros((3, m.nv))
+        mujoco.mj_forward(m, d)
+        mujoco.mj_jacBody(m, d, jacp, jacr, bid)
+        # xfrc torque acts about the body's CoM in MuJoCo; use the CoM Jacobian
+        mujoco.mj_jac(m, d, jacp, jacr, d.xipos[bid], bid)
+        self._xfrc_tau = (jacp.T @ O_F_N[:3] + jacr.T @ O_F_N[3:])[:N_JOINTS]
+
+    def tcp_pose(self) -> Vec:
+        """The TCP pose as the simulator sees it (4,4): for checking the model against the plant."""
+        T = np.eye(4)
+        T[:3, :3] = self.data.site_xmat[self._site].reshape(3, 3)
+        T[:3, 3] = self.data.site_xpos[self._site]
+        return T

@@ -1,0 +1,50 @@
+"""The Body protocol: what the core loop needs from a robot, simulated or real (Alg. 6).
+
+A body fills the raw part of Ω (time, q, dq, τ_J, τ_ext, gripper, error, brakes) and applies one
+period of joint torques. Gravity is compensated inside the body, as Franka's torque interface
+does, so τ_d is the torque *on top of* gravity compensation. Gripper actions are asynchronous:
+``gripper`` starts one and returns at once; ``gripper_status`` reports progress.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Protocol, runtime_checkable
+
+from mios.control.command import GripperRequest
+from mios.core.percept import Percept, Vec
+
+
+@dataclass(frozen=True)
+class GripperStatus:
+    busy: bool
+    width_m: float
+    grasped: bool
+    last_action: str | None = None
+    last_success: bool | None = None
+
+
+@runtime_checkable
+class Body(Protocol):
+    dt_s: float
+
+    def read(self, p: Percept) -> None:
+        """Fill Ω's measured fields (time, q, dq, tau_J, tau_ext, gripper, body_error, brakes)."""
+
+    def control(self, tau_d: Vec) -> None:
+        """Apply τ_d (7,) Nm for one period (value/rate limited inside, as the robot does)."""
+
+    def gripper(self, request: GripperRequest) -> None:
+        """Start a gripper action (move, grasp, home, release); returns at once."""
+
+    def gripper_status(self) -> GripperStatus: ...
+
+    def lock_brakes(self) -> None: ...
+
+    def unlock_brakes(self) -> None: ...
+
+    def clear_error(self) -> None:
+        """Leave the error state (the brakes stay as they are)."""
+
+    @property
+    def error(self) -> str | None: ...

@@ -1,0 +1,18 @@
+"""Scene registry: name → scene class."""
+
+from __future__ import annotations
+
+from mios.body.scenes.base import Scene
+from mios.body.scenes.insertion import InsertionScene
+from mios.body.scenes.table import TableScene
+from mios.errors import ValidationError
+
+SCENES: dict[str, type] = {"insertion": InsertionScene, "table": TableScene}
+
+
+def make_scene(name: str) -> Scene:
+    cls = SCENES.get(name)
+    if cls is None:
+        raise ValidationError("scene", f"unknown scene {name!r}", valid=sorted(SCENES))
+    scene: Scene = cls()
+    return scene

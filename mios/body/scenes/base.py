@@ -1,0 +1,156 @@
+"""Parametric scenes: what a scene adds to the Panda plant, how it resets, what it measures.
+
+A scene is a plain object with ``name``, ``defaults`` (its parameters), ``build(spec, params)``
+(adds geometry to the ``MjSpec``), ``initial(model, params)`` (arm configuration, gripper width,
+which object starts grasped), ``place(model, data, params, rng)`` (per-reset placement: random
+offsets from the seed) returning the taught object poses, and ``metrics(model, data)`` (physical
+success measures such as peg depth). Geometry parameters force a recompile; the rest is applied
+to the compiled model in place.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any, Protocol
+
+import mujoco
+import numpy as np
+
+from mios.errors import ValidationError
+
+TABLE_TOP_Z = 0.0  # the robot stands on the table; its base frame is on the table surface
+ENV_CONTYPE = 1
+ENV_CONAFFINITY = 3  # touched by robot links (bit 1) and fingers (bit 2)
+HELD_CONAFFINITY = 1  # a held object ignores the fingers that hold it
+
+
+@dataclass(frozen=True)
+class ParamSpec:
+    default: float
+    min: float
+    max: float
+    unit: str
+    geometry: bool = False  # changing it needs a recompile
+    doc: str = ""
+
+
+@dataclass(frozen=True)
+class SceneObjectPose:
+    """A taught object of a scene: its pose in the base frame and free-form properties."""
+
+    name: str
+    O_T_OB: tuple[float, ...]  # 16, column-major
+    properties: dict[str, Any] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class InitialState:
+    q: tuple[float, ...]  # (7,) arm configuration, rad
+    gripper_width_m: float
+    grasped: str | None = None  # body name held at start (welded in the gripper)
+
+
+class Scene(Protocol):
+    name: str
+    params: dict[str, ParamSpec]
+    graspable: tuple[str, ...]
+
+    def build(self, spec: mujoco.MjSpec, p: dict[str, float]) -> None: ...
+
+    def initial(self, p: dict[str, float]) -> InitialState: ...
+
+    def place(
+        self, model: mujoco.MjModel, data: mujoco.MjData, p: dict[str, float], rng: np.random.Generator
+    ) -> dict[str, Any]: ...
+
+    def objects(self, p: dict[str, float]) -> list[SceneObjectPose]: ...
+
+    def metrics(self, model: mujoco.MjModel, data: mujoco.MjData) -> dict[str, float]: ...
+
+
+def resolve_params(scene: Scene, overrides: dict[str, Any] | None) -> dict[str, float]:
+    """Defaults merged with overrides; unknown names or out-of-range values raise ValidationError."""
+    out = {k: v.default for k, v in scene.params.items()}
+    for key, value in (overrides or {}).items():
+        spec = scene.params.get(key)
+        if spec is None:
+            raise ValidationError(
+                f"overrides.{key}", f"unknown parameter of scene {scene.name!r}", valid=sorted(scene.params)
+            )
+        if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
+            raise ValidationError(f"overrides.{key}", "must be a finite number", valid=[spec.min, spec.max])
+        if not spec.min <= value <= spec.max:
+            raise ValidationError(
+                f"overrides.{key}",
+                f"{value} is out of range [{spec.min}, {spec.max}] {spec.unit}",
+                valid=[spec.min, spec.max],
+            )
+        out[key] = float(value)
+    return out
+
+
+def describe_params(scene: Scene, values: dict[str, float]) -> dict[str, Any]:
+    return {
+        k: {"value": values[k], "default": s.default, "min": s.min, "max": s.max, "unit": s.unit}
+        for k, s in scene.params.items()
+    }
+
+
+def add_table(spec: mujoco.MjSpec, friction: float = 0.5) -> None:
+    table = spec.worldbody.add_geom()
+    table.name = "table"
+    table.type = mujoco.mjtGeom.mjGEOM_BOX
+    table.size = np.array([1.0, 1.0, 0.02])
+    table.pos = np.array([0.3, 0.0, TABLE_TOP_Z - 0.02])
+    table.friction = np.array([friction, 0.005, 0.0001])
+    table.contype = ENV_CONTYPE
+    table.conaffinity = ENV_CONAFFINITY
+    table.rgba = np.array([0.6, 0.5, 0.4, 1.0])
+
+
+def add_box(
+    body: mujoco.MjsBody,
+    name: str,
+    half: tuple[float, float, float],
+    pos: tuple[float, float, float],
+    quat: tuple[float, float, float, float] = (1.0, 0.0, 0.0, 0.0),
+    friction: float = 0.3,
+) -> mujoco.MjsGeom:
+    g = body.add_geom()
+    g.name = name
+    g.type = mujoco.mjtGeom.mjGEOM_BOX
+    g.size = np.array(half)
+    g.pos = np.array(pos)
+    g.quat = np.array(quat)
+    g.friction = np.array([friction, 0.005, 0.0001])
+    g.contype = ENV_CONTYPE
+    g.conaffinity = ENV_CONAFFINITY
+    g.condim = 4
+    return g
+
+
+def quat_z(angle: float) -> tuple[float, float, float, float]:
+    return (math.cos(angle / 2), 0.0, 0.0, math.sin(angle / 2))
+
+
+def quat_mul(a: tuple[float, ...], b: tuple[float, ...]) -> tuple[float, float, float, float]:
+    w1, x1, y1, z1 = a
+    w2, x2, y2, z2 = b
+    return (
+        w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2,
+        w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
+        w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
+        w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2,
+    )
+
+
+def pose_col_major(R: np.ndarray, p: np.ndarray) -> tuple[float, ...]:
+    T = np.eye(4)
+    T[:3, :3] = R
+    T[:3, 3] = p
+    return tuple(float(x) for x in T.T.ravel())
+
+
+#: EE orientation pointing straight down (gripper z axis = -z of the base), fingers along y.
+R_DOWN = np.diag([1.0, -1.0, -1.0])

@@ -1,0 +1,36 @@
+"""The input processor (GGTWreP eq. 3.6): body state + robot model → the full percept Ω.
+
+Ω's measured part comes from the body; the model part (FK, twist, J, M, C, g) from Pinocchio;
+the external wrench O_F_ext from τ_ext through the Jacobian: the contact wrench on the robot
+F_c solves Jᵀ F_c = τ_ext in the damped least-squares sense, and O_F_ext = -F_c is the wrench
+the robot exerts on the environment (the sign convention of eq. 2.5; see mios.core.percept).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from mios.body.protocol import Body
+from mios.core.percept import Percept
+from mios.model.panda import PandaModel
+
+DLS_LAMBDA = 1e-4
+
+
+class InputProcessor:
+    def __init__(self, body: Body, model: PandaModel) -> None:
+        self.body = body
+        self.model = model
+        self._JJt = np.zeros((6, 6))
+        self._Jtau = np.zeros(6)
+        self._eye = np.eye(6) * DLS_LAMBDA
+
+    def update(self, p: Percept) -> None:
+        self.body.read(p)
+        self.model.update_percept(p)
+        J = p.J
+        np.dot(J, J.T, out=self._JJt)
+        self._JJt += self._eye
+        np.dot(J, p.tau_ext, out=self._Jtau)
+        p.O_F_ext[:] = np.linalg.solve(self._JJt, self._Jtau)
+        p.O_F_ext *= -1.0

@@ -1,0 +1,173 @@
+"""The core loop (thesis Alg. 1), one cycle at a time and free of threads and I/O.
+
+    Ω ← UpdatePercept(Body.GetState())
+    C ← ActiveSkill.SkillCycle(Ω)          (the running activity, or the idle hold)
+    C ← SafetyStage1(C, Ω)
+    τ ← ControllerPipeline.Step(Ω, C)
+    τ ← SafetyStage2(τ, Ω); reflexes
+    Body.Control(τ)
+
+Any fault (non-finite command or torque, reflex, body error such as a joint limit, an exception
+raised by the activity) stops the motion: the body's brakes engage, the activity is aborted with
+the reason, and the loop is in the ``error`` mode until ``clear_error``. The loop itself never
+raises out of ``step``.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+
+from mios.body.protocol import Body
+from mios.control.command import Command
+from mios.control.pipeline import ControllerPipeline
+from mios.core.activity import Activity, HoldPose
+from mios.core.input import InputProcessor
+from mios.core.percept import Percept
+from mios.model.panda import PandaModel
+from mios.safety.limits import SafetyLimits
+from mios.safety.stage1 import CommandSafety
+from mios.safety.stage2 import TorqueSafety
+
+log = logging.getLogger("mios.core")
+
+IDLE, EXECUTING, ERROR, LOCKED = "idle", "executing", "error", "locked"
+
+
+@dataclass(frozen=True)
+class Fault:
+    code: str
+    message: str
+
+    def to_dict(self) -> dict[str, str]:
+        return {"code": self.code, "message": self.message}
+
+
+class CoreLoop:
+    def __init__(
+        self, body: Body, model: PandaModel | None = None, limits: SafetyLimits | None = None
+    ) -> None:
+        self.body = body
+        self.model = model or PandaModel()
+        self.limits = limits or SafetyLimits()
+        dt = body.dt_s
+        self.percept = Percept()
+        self.input = InputProcessor(body, self.model)
+        self.pipeline = ControllerPipeline(dt_s=dt)
+        m = self.model
+        self.safety1 = CommandSafety(self.limits, m.q_min, m.q_max, m.dq_max, dt_s=dt)
+        self.safety2 = TorqueSafety(self.limits, m.q_min, m.q_max, m.tau_max, dt_s=dt)
+        self.idle = HoldPose()
+        self.activity: Activity = self.idle
+        self.fault: Fault | None = None
+        self.cycles = 0
+        self.restart()
+
+    # --- state -----------------------------------------------------------------------------------
+    @property
+    def mode(self) -> str:
+        if self.fault is not None:
+            return ERROR
+        if self.percept.brakes_locked:
+            return LOCKED
+        return IDLE if self.activity is self.idle else EXECUTING
+
+    def restart(self) -> None:
+        """(Re)initialise every stage from the body's current state and hold still."""
+        p = self.percept
+        self.input.update(p)
+        self.idle.start(p)
+        self.activity = self.idle
+        self.safety1.initialize(p, self.idle.command)
+        self.pipeline.initialize(p)
+        self.safety2.initialize()
+
+    def start_activity(self, activity: Activity) -> None:
+        """Start ``activity`` now (the loop's thread only). The previous one is aborted."""
+        if self.activity is not self.idle:
+            self.activity.abort("superseded by a new activity")
+        p = self.percept
+        try:
+            activity.start(p)
+        except Exception as exc:  # a bad activity must not take the loop down
+            activity.abort(f"failed to start: {exc}")
+            log.exception("activity %s failed to start", getattr(activity, "name", "?"))
+            return
+        self.activity = activity
+
+    def stop_activity(self, reason: str = "stopped") -> None:
+        """End the running activity and hold the pose where the arm is now."""
+        if self.activity is not self.idle:
+            self.activity.abort(reason)
+        self.idle.start(self.percept)
+        self.activity = self.idle
+
+    def set_fault(self, code: str, message: str) -> None:
+        if self.fault is None:
+            self.fault = Fault(code, message)
+            log.error("safety stop: %s: %s", code, message)
+        self.body.lock_brakes()
+        self.stop_activity(f"{code}: {message}")
+
+    def clear_error(self) -> None:
+        """Leave the error state; the arm holds where it is with brakes released."""
+        self.fault = None
+        self.body.clear_error()
+        self.body.unlock_brakes()
+        self.restart()
+
+    # --- one cycle -------------------------------------------------------------------------------
+    def step(self) -> None:
+        p = self.percept
+        try:
+            self.input.update(p)
+            if p.body_error is not None and self.fault is None:
+                self.set_fault("body_error", p.body_error)
+            if self.fault is not None or p.brakes_locked:
+                self.body.control(self.safety2.out * 0.0)
+                self.cycles += 1
+                return
+            cmd = self._activity_command(p)
+            reason = self.safety1.filter(p, cmd)
+            if reason is not None:
+                self.set_fault("invalid_command", reason)
+                self.body.control(self.safety2.out * 0.0)
+                return
+            tau = self.pipeline.step(p, self.safety1.out)
+            reason = self.safety2.filter(p, tau) or self.safety2.reflex(p)
+            if reason is not None:
+                self.set_fault("reflex" if "reflex" in reason else "invalid_torque", reason)
+            self.body.control(self.safety2.out)
+        except Exception as exc:  # never let the 1 kHz loop die
+            log.exception("core loop cycle failed")
+            self.set_fault("internal_error", f"{type(exc).__name__}: {exc}")
+            try:
+                self.body.control(self.safety2.out * 0.0)
+            except Exception:
+                log.exception("body refused the stop command")
+        self.cycles += 1
+
+    def _activity_command(self, p: Percept) -> Command:
+        act = self.activity
+        if act is self.idle:
+            return self.idle.command
+        try:
+            cmd = act.cycle(p)
+        except Exception as exc:
+            log.exception("activity %s raised", act.name)
+            act.abort(f"{type(exc).__name__}: {exc}")
+            cmd = None
+        if cmd is None or act.finished:
+            self.idle.start(p)
+            self.activity = self.idle
+            return self.idle.command
+        if cmd.gripper is not None:
+            try:
+                self.body.gripper(cmd.gripper)
+            except Exception as exc:
+                act.abort(f"gripper refused: {exc}")
+            cmd.gripper = None
+        if cmd.stop:
+            self.stop_activity("stopped by its own command check")
+            return self.idle.command
+        return cmd
