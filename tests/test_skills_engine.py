@@ -248,7 +248,9 @@ def test_skill_stops_on_contradicting_commands() -> None:
 def test_wrench_and_wiggle_are_additive() -> None:
     c = Command()
     p = Percept()
-    prim = Primitive("ok", [ConstantWrench((0, 0, -3, 0, 0, 0)), LissajousWrench((0, 0, 1, 0, 0, 0), 1.0, math.pi / 2)])
+    prim = Primitive(
+        "ok", [ConstantWrench((0, 0, -3, 0, 0, 0)), LissajousWrench((0, 0, 1, 0, 0, 0), 1.0, math.pi / 2)]
+    )
     assert prim.conflict is None
     prim.initialize(p, 0.0, c)
     assert prim.get_command(p, 0.0, c) is None

@@ -27,19 +27,15 @@ def rotvec_from_matrix(R: Vec) -> tuple[float, float, float]:
     if angle < math.pi - 1e-4:
         k = angle / (2.0 * math.sin(angle))
         return k * wx, k * wy, k * wz
-    # near π: axis from the diagonal of (R + I) / 2 = a a^T
-    ax = math.sqrt(max(0.0, 0.5 * (r00 + 1.0)))
-    ay = math.sqrt(max(0.0, 0.5 * (r11 + 1.0)))
-    az = math.sqrt(max(0.0, 0.5 * (r22 + 1.0)))
-    if ax >= ay and ax >= az:
-        ay = math.copysign(ay, r01 + r10)
-        az = math.copysign(az, r02 + r20)
-    elif ay >= az:
-        ax = math.copysign(ax, r01 + r10)
-        az = math.copysign(az, r12 + r21)
-    else:
-        ax = math.copysign(ax, r02 + r20)
-        ay = math.copysign(ay, r12 + r21)
+    # near π: R + I = 2 a a^T (+ O(π - angle)); take the column with the largest diagonal entry
+    # (symmetrised, (R + R^T)/2 + I, to suppress the antisymmetric part)
+    sym = (
+        (r00 + 1.0, 0.5 * (r01 + r10), 0.5 * (r02 + r20)),
+        (0.5 * (r01 + r10), r11 + 1.0, 0.5 * (r12 + r21)),
+        (0.5 * (r02 + r20), 0.5 * (r12 + r21), r22 + 1.0),
+    )
+    k = 0 if r00 >= r11 and r00 >= r22 else (1 if r11 >= r22 else 2)
+    ax, ay, az = sym[k]
     n = math.sqrt(ax * ax + ay * ay + az * az)
     # keep the sign consistent with the (small) antisymmetric part where it exists
     if wx * ax + wy * ay + wz * az < 0.0:
