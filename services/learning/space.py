@@ -18,7 +18,9 @@ Public API
     ``domain`` (``{name: [min, max]}``, the problem file's ``[problem.domain]``): exactly those
     parameters, over that sub-range, which must lie inside the skill's. Errors are
     ``ValidationError`` naming ``parameters.<name>.<key>`` or ``domain.<name>``.
-``space.dim, space.names, space.specs, space.lower, space.upper`` (flattened bounds)
+``space.dim, space.names, space.specs, space.lower, space.upper`` (flattened bounds of all
+    components; components with ``min == max`` are fixed at that value and not part of ``x``, so
+    ``dim`` counts the free ones: a domain can pin single components of a vector parameter)
 ``space.to_params(x) -> dict`` same names and shapes as the skill's (floats / lists of floats),
     ready to pass unchanged as ``parameters`` in ``start_task``; ``x`` is clipped into ``[0, 1]``.
 ``space.to_unit(params, fill_defaults=True) -> np.ndarray`` the inverse (clipped to the domain).
@@ -135,11 +137,14 @@ class ParameterSpace:
         self.lower = np.array([v for s in specs for v in s.lower], dtype=float)
         self.upper = np.array([v for s in specs for v in s.upper], dtype=float)
         self._width = self.upper - self.lower
+        self._free = np.flatnonzero(self._width > 0)  # components with min == max stay fixed
         self._slices: dict[str, slice] = {}
         i = 0
         for s in specs:
             self._slices[s.name] = slice(i, i + s.size)
             i += s.size
+        if self.dim == 0:
+            raise LearningError(f"every component of {names} is fixed (min == max): nothing to learn")
 
     @classmethod
     def from_skill(
@@ -178,7 +183,8 @@ class ParameterSpace:
     # ---- properties -------------------------------------------------------------------------
     @property
     def dim(self) -> int:
-        return len(self.lower)
+        """Number of free components (those with min < max); fixed ones are not learned."""
+        return len(self._free)
 
     @property
     def names(self) -> tuple[str, ...]:
@@ -200,7 +206,8 @@ class ParameterSpace:
         return np.clip(a, 0.0, 1.0)
 
     def to_params(self, x: Any) -> dict[str, float | list[float]]:
-        v = self.lower + self.clip(x) * self._width
+        v = self.lower.copy()
+        v[self._free] += self.clip(x) * self._width[self._free]
         v = np.clip(v, self.lower, self.upper)
         out: dict[str, float | list[float]] = {}
         for s in self.specs:
@@ -210,7 +217,7 @@ class ParameterSpace:
 
     def to_unit(self, params: Mapping[str, Any], fill_defaults: bool = True) -> np.ndarray:
         """Normalised point of ``params`` (values clipped into the domain; unknown names ignored)."""
-        flat = np.empty(self.dim)
+        flat = np.empty(len(self.lower))
         for s in self.specs:
             if s.name in params:
                 vals, _ = _floats(params[s.name], f"parameters.{s.name}", s.size if s.shape else None)
@@ -221,8 +228,8 @@ class ParameterSpace:
             else:
                 raise ValidationError(f"parameters.{s.name}", "is missing")
             flat[self._slices[s.name]] = vals
-        safe = np.where(self._width > 0, self._width, 1.0)
-        return np.where(self._width > 0, np.clip((flat - self.lower) / safe, 0.0, 1.0), 0.5)
+        f = self._free
+        return np.asarray(np.clip((flat[f] - self.lower[f]) / self._width[f], 0.0, 1.0))
 
     def validate(self, params: Mapping[str, Any]) -> None:
         """Raise ``ValidationError`` unless ``params`` has every learned parameter inside its domain."""
