@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import itertools
 import json
 import os
@@ -35,6 +36,7 @@ class RpcClient:
         self.timeout = timeout
         self._ids = itertools.count(1)
         self._ws: ClientConnection | None = None
+        self._stack: contextlib.ExitStack[Any] | None = None
 
     def __enter__(self) -> RpcClient:
         self.open()
@@ -46,9 +48,11 @@ class RpcClient:
     def open(self) -> None:
         headers = {"Authorization": f"Bearer {self.token}"} if self.token else None
         try:
-            self._ws = connect(
-                self.url, additional_headers=headers, open_timeout=self.timeout, max_size=64 << 20
+            stack = contextlib.ExitStack()
+            self._ws = stack.enter_context(
+                connect(self.url, additional_headers=headers, open_timeout=self.timeout, max_size=64 << 20)
             )
+            self._stack = stack
         except InvalidStatus as exc:
             body = exc.response.body.decode(errors="replace").strip() if exc.response.body else ""
             raise InterfaceError(
@@ -58,9 +62,10 @@ class RpcClient:
             raise InterfaceError(f"cannot connect to {self.url}: {exc}") from None
 
     def close(self) -> None:
-        if self._ws is not None:
-            self._ws.close()
-            self._ws = None
+        if self._stack is not None:
+            self._stack.close()
+        self._stack = None
+        self._ws = None
 
     def call(self, method: str, params: dict[str, Any] | None = None, timeout: float | None = None) -> Any:
         if self._ws is None:
