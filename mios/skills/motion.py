@@ -22,7 +22,7 @@ from mios.control.command import CARTESIAN, JOINT, Command
 from mios.core.percept import N_JOINTS, Percept, Vec
 from mios.errors import SkillError
 from mios.skills import policy as ch
-from mios.skills.geometry import matrix_from_rotvec, rotvec_from_matrix
+from mios.skills.geometry import rotvec_from_matrix
 from mios.skills.policy import FloatSeq
 
 GoalPose = Vec | Callable[[Percept], Vec]  # (4,4) O_T_EE goal, or computed from Ω at initialize
@@ -61,8 +61,9 @@ class CartesianMotion(ch.Policy):
         self._u = (0.0, 0.0, 0.0)  # unit direction of travel, base frame
         self._k_EE = (0.0, 0.0, 1.0)  # rotation axis in the start EE frame
         self._k_O = (0.0, 0.0, 1.0)  # rotation axis in the base frame
-        self._R_rel = np.eye(3)  # (3,3) scratch: exp(φ k)
-        self._R = np.eye(3)  # (3,3) scratch: R_0 exp(φ k)
+        self._R0_flat: tuple[float, ...] = (1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0)
+        self._A_flat: tuple[float, ...] = (0.0,) * 9
+        self._B_flat: tuple[float, ...] = (0.0,) * 9
         self._otg = Ruckig(2)
         self._inp = InputParameter(2)
         self._traj = Trajectory(2)
@@ -91,8 +92,15 @@ class CartesianMotion(ch.Policy):
             self._k_EE = (r[0] / self.angle_rad, r[1] / self.angle_rad, r[2] / self.angle_rad)
         else:
             self._k_EE = (0.0, 0.0, 1.0)
-        kO = self._O_T_0[:3, :3] @ np.asarray(self._k_EE)
+        R0 = self._O_T_0[:3, :3]
+        kO = R0 @ np.asarray(self._k_EE)
         self._k_O = (float(kO[0]), float(kO[1]), float(kO[2]))
+        # R(φ) = R0 exp(φ[k]x) = R0 + sin φ · R0[k]x + (1 − cos φ) · R0[k]x² (Rodrigues), precomputed
+        kx, ky, kz = self._k_EE
+        K = np.array(((0.0, -kz, ky), (kz, 0.0, -kx), (-ky, kx, 0.0)))
+        self._R0_flat = tuple(float(x) for x in R0.ravel())
+        self._A_flat = tuple(float(x) for x in (R0 @ K).ravel())
+        self._B_flat = tuple(float(x) for x in (R0 @ K @ K).ravel())
         inp = self._inp
         inp.current_position = [0.0, 0.0]
         inp.current_velocity = [0.0, 0.0]
@@ -122,10 +130,13 @@ class CartesianMotion(ch.Policy):
         T[0, 3] = float(T0[0, 3]) + s * u[0]
         T[1, 3] = float(T0[1, 3]) + s * u[1]
         T[2, 3] = float(T0[2, 3]) + s * u[2]
-        k = self._k_EE
-        matrix_from_rotvec(phi * k[0], phi * k[1], phi * k[2], self._R_rel)
-        np.matmul(T0[:3, :3], self._R_rel, out=self._R)
-        T[:3, :3] = self._R
+        if self.angle_rad > 0.0:
+            sn, cs = math.sin(phi), 1.0 - math.cos(phi)
+            R0, A, B = self._R0_flat, self._A_flat, self._B_flat
+            r = [R0[i] + sn * A[i] + cs * B[i] for i in range(9)]
+            T[:3, :3] = (r[0:3], r[3:6], r[6:9])
+        else:
+            T[:3, :3] = T0[:3, :3]
         kO = self._k_O
         c.O_dP_EE_d[...] = (ds * u[0], ds * u[1], ds * u[2], dphi * kO[0], dphi * kO[1], dphi * kO[2])
 

@@ -239,7 +239,12 @@ class Skill:
             if cond.check(p, t):
                 return self._terminate(p, t, SE, cond.code, cond.reason(p, t))
         if not self.success:
-            self.success = all(cond.check(p, t) for cond in self._suc)
+            ok = True
+            for cond in self._suc:
+                if not cond.check(p, t):
+                    ok = False
+                    break
+            self.success = ok
         graph, active = self._graph, self.active
         if graph is None or active is None:
             raise SkillError(f"skill {self.name}: cycle in s_pi without an active primitive")
