@@ -157,13 +157,14 @@ class WriteQueue:
 
     def _run(self) -> None:
         backoff = self._retry[0]
+        size = self._batch  # halved after a failed attempt (a slow server times out on big batches)
         while True:
             with self._cond:
                 self._cond.wait_for(self._ready)
                 if self._stop:
                     return
                 self._kick = False
-                batch = list(itertools.islice(self._q, self._batch))
+                batch = list(itertools.islice(self._q, size))
             try:
                 if self._on_connect is not None:
                     try:
@@ -180,8 +181,10 @@ class WriteQueue:
                     self.store.write(batch)
                 self._done_with(batch, [])
                 backoff = self._retry[0]
+                size = min(size + max(size // 4, 1), self._batch)
             except StoreUnavailable as exc:
                 self._degraded(exc)
+                size = max(size // 2, 1)
                 with self._cond:
                     self._cond.wait_for(lambda: self._stop or self._kick, timeout=backoff)
                 backoff = min(backoff * 2.0, self._retry[1])
