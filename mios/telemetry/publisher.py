@@ -5,7 +5,10 @@ Each datagram is ``{"subscription": id, "seq": n, "time": t, <field>: value, …
 subscription, including datagrams the kernel refused (so a client sees sender drops as loss).
 
 The sender thread paces against the wall clock (``time.perf_counter``): it sleeps until ~0.3 ms
-before the next deadline, then spins (yielding the GIL with ``sleep(0)``). It reads the robot
+before the next deadline, then spins (yielding the GIL with ``sleep(0)``). Deadlines advance by
+one period per datagram (no drift); after a stall of up to ``CATCH_UP_S`` the missed datagrams are
+sent late (so the rate holds on a loaded machine), after a longer one the schedule restarts.
+It reads the robot
 state only through ``StateSource.latest_state()`` and sends with a non-blocking socket: when the
 socket buffer is full the datagram is dropped and counted, never waited for. Leases expire on the
 sender's clock; calling ``subscribe`` again for the same ``host:port`` renews (and updates) it.
@@ -32,6 +35,7 @@ log = logging.getLogger("mios.telemetry")
 MAX_RATE_HZ = 1000.0
 MAX_SUBSCRIPTIONS = 64
 SPIN_S = 0.0003
+CATCH_UP_S = 0.1  # after a stall (e.g. the OS descheduled us) up to this much is sent late
 
 
 @dataclass(frozen=True)
@@ -199,7 +203,7 @@ class TelemetryPublisher:
             sub = e.sub
             period = 1.0 / sub.rate
             e.next_due += period
-            if e.next_due < now - 5 * period:  # fell far behind (or new): resynchronise
+            if e.next_due < now - max(5 * period, CATCH_UP_S):  # stalled too long: resynchronise
                 e.next_due = now + period
             e.seq += 1
             data = self._encode(sub, e.seq, snap.time, state)
