@@ -7,6 +7,7 @@ embedded store (default ``$XDG_DATA_HOME/mios/<robot>``); ``Memory(robot)`` is R
 from __future__ import annotations
 
 import os
+from typing import Any
 
 from mios.errors import ConfigError
 from mios.memory.base import LongTermStore, WriteOp
@@ -46,7 +47,7 @@ def open_store(
 
 
 def open_memory(
-    robot: str, *, db: str | None = None, data_dir: str | os.PathLike[str] | None = None, **kwargs: object
+    robot: str, *, db: str | None = None, data_dir: str | os.PathLike[str] | None = None, **kwargs: Any
 ) -> Memory:
     """A :class:`Memory` on MongoDB (``db``) or the embedded store, loaded into RAM (see Memory)."""
-    return Memory(robot, open_store(robot, db=db, data_dir=data_dir), **kwargs)  # type: ignore[arg-type]
+    return Memory(robot, open_store(robot, db=db, data_dir=data_dir), **kwargs)

@@ -74,33 +74,28 @@ class Memory:
         self._last_seq = 0
         self._closed = False
         self.load_errors: list[str] = []
-        connected = False
+        connected, error = False, None
         if store is not None:
             try:
                 store.open()
                 self._load()
                 connected = True
             except StoreUnavailable as exc:
-                log.warning(
-                    "memory: %s %s unreachable at start (%s); loading later",
-                    store.backend,
-                    store.location,
-                    exc,
-                )
+                error = f"{store.backend} {store.location} unreachable at start: {exc}"
+                log.warning("memory: %s; running on short-term memory, loading later", error)
         self._queue = (
             None
             if store is None
             else WriteQueue(
                 store,
                 connected=connected,
+                initial_error=error,
                 on_connect=self._open_and_load,
                 batch_size=batch_size,
                 retry_initial_s=retry_initial_s,
                 retry_max_s=retry_max_s,
             )
         )
-        if store is not None and not connected and self._queue is not None:
-            self._queue._degraded(StoreUnavailable(f"{store.backend} {store.location} unreachable at start"))
 
     # -- loading long-term memory into RAM --------------------------------------------------------
     def _open_and_load(self) -> None:

@@ -52,6 +52,7 @@ class WriteQueue:
         store: LongTermStore,
         *,
         connected: bool,
+        initial_error: str | None = None,
         on_connect: Callable[[], None] | None = None,
         batch_size: int = 500,
         retry_initial_s: float = 0.05,
@@ -70,7 +71,7 @@ class WriteQueue:
         self._written = 0
         self._failed: list[tuple[str, str]] = []
         self._connected = connected
-        self._last_error: str | None = None
+        self._last_error: str | None = initial_error
         self._durable_seq = 0
         self._hold = False
         self._kick = False
