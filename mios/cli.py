@@ -66,7 +66,11 @@ def _serve(args: argparse.Namespace) -> int:
         max_message_bytes=args.max_message_bytes,
         log_level=args.log_level,
     )
-    from mios.daemon import serve  # written by the daemon core; imported only when serving
+    try:
+        from mios.daemon import serve  # the daemon core; imported only when serving
+    except ImportError as exc:
+        print(f"error: the daemon core is not available ({exc})", file=sys.stderr)
+        return 1
 
     result: Any = serve(config)
     if inspect.isawaitable(result):

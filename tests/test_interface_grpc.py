@@ -97,3 +97,16 @@ def test_reflection_lists_agent(iface: RunningInterface) -> None:
         reply = next(iter(refl.ServerReflectionInfo(iter([req]), timeout=5)))
         names = {s.name for s in reply.list_services_response.service}
     assert "mios.v1.Agent" in names
+
+
+def test_cancelled_wait_does_not_touch_the_task(
+    iface: RunningInterface, stub: agent_pb2_grpc.AgentStub
+) -> None:
+    skill = agent_pb2.SkillSpec(skill="move", objects={"Goal": "hole"}, parameters_json='{"duration": 0.4}')
+    uuid = stub.StartTask(agent_pb2.StartTaskRequest(skills=[skill]), timeout=5).task_uuid
+    with pytest.raises(grpc.RpcError) as info:  # the client gives up after 0.1 s
+        stub.WaitForTask(agent_pb2.WaitForTaskRequest(task_uuid=uuid), timeout=0.1)
+    assert info.value.code() == grpc.StatusCode.DEADLINE_EXCEEDED  # type: ignore[attr-defined]
+    assert iface.service.tasks[uuid]["state"] == "running"
+    r = stub.WaitForTask(agent_pb2.WaitForTaskRequest(task_uuid=uuid, timeout=5), timeout=10)
+    assert r.state == "succeeded"

@@ -59,10 +59,19 @@ class AgentServicer(agent_pb2_grpc.AgentServicer):
     def __init__(self, dispatcher: Dispatcher, source: StateSource) -> None:
         self.dispatcher = dispatcher
         self.source = source
+        self._inflight: set[asyncio.Future[dict[str, Any]]] = set()
+
+    async def _detached(self, method: str, params: Any) -> dict[str, Any]:
+        """Run the call in its own task: a cancelled RPC (client gone) never cancels the service."""
+        task = asyncio.ensure_future(self.dispatcher.call(method, params))
+        self._inflight.add(task)
+        task.add_done_callback(_forget)
+        task.add_done_callback(self._inflight.discard)
+        return await asyncio.shield(task)
 
     async def _call(self, context: grpc.aio.ServicerContext, method: str, params: dict[str, Any]) -> Any:
         try:
-            return await self.dispatcher.call(method, params)
+            return await self._detached(method, params)
         except RpcFault as fault:
             meta = (("mios-error", json.dumps(fault.to_dict(), default=str)),)
             await context.abort(
@@ -129,10 +138,15 @@ class AgentServicer(agent_pb2_grpc.AgentServicer):
     async def Call(self, request: Any, context: grpc.aio.ServicerContext) -> agent_pb2.CallReply:
         try:
             params = parse_json(request.params_json) if request.params_json else {}
-            result = await self.dispatcher.call(request.method, params)
+            result = await self._detached(request.method, params)
         except RpcFault as fault:
             return agent_pb2.CallReply(error_json=dumps(fault.to_dict()))
         return agent_pb2.CallReply(result_json=dumps(result))
+
+
+def _forget(task: asyncio.Future[Any]) -> None:
+    if not task.cancelled():
+        task.exception()  # retrieved: a fault of a call whose client left is not an error here
 
 
 class TokenInterceptor(grpc.aio.ServerInterceptor):

@@ -8,10 +8,10 @@ The sender thread paces against the wall clock (``time.perf_counter``): it sleep
 before the next deadline, then spins (yielding the GIL with ``sleep(0)``). Deadlines advance by
 one period per datagram (no drift); after a stall of up to ``CATCH_UP_S`` the missed datagrams are
 sent late (so the rate holds on a loaded machine), after a longer one the schedule restarts.
-It reads the robot
-state only through ``StateSource.latest_state()`` and sends with a non-blocking socket: when the
-socket buffer is full the datagram is dropped and counted, never waited for. Leases expire on the
-sender's clock; calling ``subscribe`` again for the same ``host:port`` renews (and updates) it.
+It reads the robot state only through ``StateSource.latest_state()`` and sends with a non-blocking
+socket: when the socket buffer is full the datagram is dropped and counted, never waited for.
+Leases expire on the sender's clock; calling ``subscribe`` again for the same ``host:port`` renews
+(and updates) it.
 """
 
 from __future__ import annotations
