@@ -36,6 +36,7 @@ class SimGripper:
         self._hand = model.body("panda_hand").id
         self._objects = {model.body(n).id: n for n in graspable}
         self._welds = {n: model.equality(f"grasp_{n}").id for n in graspable}
+        self.compensate_load = True
         self.grasped: str | None = None
         self._req: GripperRequest | None = None
         self._target = 0.0  # servo set-point per finger, m
@@ -102,6 +103,9 @@ class SimGripper:
     def _set_held_contacts(self, bid: int, held: bool) -> None:
         start, n = self.m.body_geomadr[bid], self.m.body_geomnum[bid]
         self.m.geom_conaffinity[start : start + n] = HELD_CONAFFINITY if held else ENV_CONAFFINITY
+        # a held object is the robot's load: its weight is compensated like Franka's configured
+        # load (libfranka setLoad), unless the body was told not to
+        self.m.body_gravcomp[bid] = 1.0 if (held and self.compensate_load) else 0.0
 
     def _release(self) -> None:
         for eq in self._welds.values():

@@ -13,6 +13,7 @@
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import mujoco
@@ -39,8 +40,13 @@ class MujocoBody:
     dt_s = DT_S
 
     def __init__(
-        self, scene: str = "insertion", overrides: dict[str, Any] | None = None, seed: int = 0
+        self,
+        scene: str = "insertion",
+        overrides: dict[str, Any] | None = None,
+        seed: int = 0,
+        compensate_load: bool = True,
     ) -> None:
+        self.compensate_load = compensate_load
         self.scene = make_scene(scene)
         self._params = resolve_params(self.scene, overrides)
         self._geometry_key: tuple[float, ...] | None = None
@@ -76,9 +82,14 @@ class MujocoBody:
             raise BodyError("the arm joints are expected first and contiguous in the MuJoCo model")
         self._q_min = m.jnt_range[[m.joint(j).id for j in ARM_JOINTS], 0].copy()
         self._q_max = m.jnt_range[[m.joint(j).id for j in ARM_JOINTS], 1].copy()
+        self._q_lo = self._q_min + Q_LIMIT_MARGIN_RAD
+        self._q_hi = self._q_max - Q_LIMIT_MARGIN_RAD
+        self._inv_dq_max = 1.0 / DQ_MAX_RADPS
+        self._w1, self._w2, self._w3 = np.zeros(N_JOINTS), np.zeros(N_JOINTS), np.zeros(N_JOINTS)
         self._brake_eq = np.array([m.equality(BRAKE_PREFIX + j).id for j in ARM_JOINTS])
         self._site = m.site(TCP_SITE).id
         self.gripper_sim = SimGripper(m, self.data, self.scene.graspable)
+        self.gripper_sim.compensate_load = self.compensate_load
         self._xfrc_body = -1
 
     def reset(self, seed: int | None = None, overrides: dict[str, Any] | None = None) -> dict[str, Any]:
@@ -167,23 +178,28 @@ class MujocoBody:
             self._check_limits()
 
     def _check_limits(self) -> None:
-        q = self.data.qpos[self._qadr]
-        dq = self.data.qvel[self._dadr]
-        if np.any(q < self._q_min + Q_LIMIT_MARGIN_RAD) or np.any(q > self._q_max - Q_LIMIT_MARGIN_RAD):
-            j = int(
-                np.argmax(
-                    np.maximum(self._q_min + Q_LIMIT_MARGIN_RAD - q, q - self._q_max + Q_LIMIT_MARGIN_RAD)
-                )
-            )
+        d = self.data
+        q = d.qpos[self._qadr[0] : self._qadr[0] + N_JOINTS]
+        dq = d.qvel[:N_JOINTS]
+        np.subtract(q, self._q_lo, out=self._w1)
+        np.subtract(self._q_hi, q, out=self._w2)
+        np.abs(dq, out=self._w3)
+        self._w3 *= self._inv_dq_max
+        qacc_ok = math.isfinite(float(d.qacc @ d.qacc))
+        if self._w1.min() >= 0.0 and self._w2.min() >= 0.0 and self._w3.max() <= 1.0 and qacc_ok:
+            return
+        if self._w1.min() < 0.0 or self._w2.min() < 0.0:
+            j = int(np.argmin(np.minimum(self._w1, self._w2)))
             self._fault(f"joint_position_limits_violation: joint {j + 1} at {q[j]:.4f} rad")
-        elif np.any(np.abs(dq) > DQ_MAX_RADPS):
-            j = int(np.argmax(np.abs(dq) / DQ_MAX_RADPS))
+        elif self._w3.max() > 1.0:
+            j = int(np.argmax(self._w3))
             self._fault(f"joint_velocity_limits_violation: joint {j + 1} at {dq[j]:.3f} rad/s")
-        elif not np.all(np.isfinite(self.data.qacc)):
+        else:
             self._fault("simulation diverged")
 
     def _fault(self, reason: str) -> None:
         self._error = reason
+        self._brakes = True
         self._engage_brakes()
 
     def _engage_brakes(self) -> None:

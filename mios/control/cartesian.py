@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import math
 
+import mujoco
 import numpy as np
 
 from mios.control.command import Command
@@ -29,7 +30,7 @@ class CartesianImpedance:
         zeta: float = 1.0,
         k_p_force: float = 0.3,
         k_i_force: float = 8.0,
-        integral_limit_N: float = 20.0,
+        integral_limit_N: float = 10.0,
         K_null: float = 10.0,
         dt_s: float = 0.001,
     ) -> None:
@@ -54,7 +55,7 @@ class CartesianImpedance:
         self._cycle = 0
         self._tmp6 = np.zeros(6)
         self._tmp7 = np.zeros(N_JOINTS)
-        self._N = np.zeros((N_JOINTS, N_JOINTS))
+        self._y6 = np.zeros(6)
 
     def initialize(self, p: Percept) -> None:
         self.h_i[:] = 0.0
@@ -103,17 +104,14 @@ class CartesianImpedance:
         return self.tau
 
     def _nullspace(self, p: Percept, c: Command) -> None:
+        """τ_null = (I - Jᵀ (J Jᵀ)⁻¹ J) τ₀ with τ₀ = K_n (q_n - q) - D_n q̇ (uses Ω's factor of J Jᵀ)."""
         if self.K_null <= 0.0:
             return
-        J = p.J
-        # N = I - Jᵀ (J Jᵀ)⁻¹ J
-        JJt = J @ J.T
-        JJt[np.diag_indices(6)] += 1e-6
-        X = np.linalg.solve(JJt, J)  # (6,7)
-        np.dot(J.T, X, out=self._N)
-        self._N *= -1.0
-        self._N[np.diag_indices(N_JOINTS)] += 1.0
-        np.subtract(c.q_null, p.q, out=self._tmp7)
-        self._tmp7 *= self.K_null
-        self._tmp7 -= self.D_null * p.dq
-        self.tau += self._N @ self._tmp7
+        t0 = self._tmp7
+        np.subtract(c.q_null, p.q, out=t0)
+        t0 *= self.K_null
+        t0 -= self.D_null * p.dq
+        np.dot(p.J, t0, out=self._tmp6)
+        mujoco.mju_cholSolve(self._y6, p.JJt_L, self._tmp6)
+        self.tau += t0
+        self.tau -= p.J.T @ self._y6

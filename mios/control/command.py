@@ -22,6 +22,11 @@ K_X_DEFAULT = (2000.0, 2000.0, 2000.0, 150.0, 150.0, 150.0)  # N/m, Nm/rad
 K_Q_DEFAULT = (600.0, 600.0, 600.0, 600.0, 250.0, 150.0, 50.0)  # Nm/rad
 
 
+#: buffer order; K_x, F_d, F_ff adjacent (see Command.gains_and_wrenches)
+ARRAY_FIELDS = ("O_T_EE_d", "O_dP_EE_d", "K_x", "F_d", "F_ff", "force_axes", "q_d", "dq_d", "K_q", "q_null")
+_GW_START = 16 + 6
+
+
 @dataclass(frozen=True)
 class GripperRequest:
     """A gripper action requested by a policy; executed by the body asynchronously."""
@@ -51,6 +56,30 @@ class Command:
     q_null: Vec = field(default_factory=lambda: np.zeros(N_JOINTS))  # (7,) nullspace posture
     gripper: GripperRequest | None = None
     stop: bool = False
+
+    def __post_init__(self) -> None:
+        # all arrays are views into one flat buffer: one finiteness check per cycle, and the
+        # rate-limited gains/wrenches (K_x, F_d, F_ff) are one contiguous slice
+        buf = np.zeros(sum(np.asarray(getattr(self, n)).size for n in ARRAY_FIELDS))
+        i = 0
+        for name in ARRAY_FIELDS:
+            a = np.asarray(getattr(self, name), dtype=np.float64)
+            view = buf[i : i + a.size].reshape(a.shape)
+            view[...] = a
+            object.__setattr__(self, name, view)
+            i += a.size
+        self._buf = buf
+
+    def finite(self) -> bool:
+        """True if no field holds NaN or ±∞ (one pass over the buffer when fields are views)."""
+        if all(getattr(self, n).base is self._buf for n in ARRAY_FIELDS):
+            return bool(np.isfinite(self._buf).all())
+        return all(bool(np.isfinite(getattr(self, n)).all()) for n in ARRAY_FIELDS)
+
+    @property
+    def gains_and_wrenches(self) -> Vec:
+        """(18,) view: [K_x, F_d, F_ff]."""
+        return self._buf[_GW_START : _GW_START + 18]
 
     def hold(self, p: Percept) -> None:
         """Make this a hold-still command at the current pose (the default PA of eq. 3.3)."""

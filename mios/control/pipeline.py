@@ -25,7 +25,11 @@ class ControllerPipeline:
         self.cartesian = CartesianImpedance(dt_s=dt_s)
         self.joint = JointImpedance()
         self.adaptive = AdaptiveImpedance(dt_s=dt_s)
-        self._ctrl = {CARTESIAN: self.cartesian, JOINT: self.joint, ADAPTIVE: self.adaptive}
+        self._ctrl: dict[str, CartesianImpedance | JointImpedance | AdaptiveImpedance] = {
+            CARTESIAN: self.cartesian,
+            JOINT: self.joint,
+            ADAPTIVE: self.adaptive,
+        }
         self.mode = CARTESIAN
         self.blend_n = max(1, round(blend_s / dt_s))
         self._blend_left = 0

@@ -8,6 +8,7 @@ the robot exerts on the environment (the sign convention of eq. 2.5; see mios.co
 
 from __future__ import annotations
 
+import mujoco
 import numpy as np
 
 from mios.body.protocol import Body
@@ -21,7 +22,6 @@ class InputProcessor:
     def __init__(self, body: Body, model: PandaModel) -> None:
         self.body = body
         self.model = model
-        self._JJt = np.zeros((6, 6))
         self._Jtau = np.zeros(6)
         self._eye = np.eye(6) * DLS_LAMBDA
 
@@ -29,8 +29,9 @@ class InputProcessor:
         self.body.read(p)
         self.model.update_percept(p)
         J = p.J
-        np.dot(J, J.T, out=self._JJt)
-        self._JJt += self._eye
+        np.dot(J, J.T, out=p.JJt_L)
+        p.JJt_L += self._eye
+        mujoco.mju_cholFactor(p.JJt_L, 0.0)  # in place; reused by the nullspace projection
         np.dot(J, p.tau_ext, out=self._Jtau)
-        p.O_F_ext[:] = np.linalg.solve(self._JJt, self._Jtau)
+        mujoco.mju_cholSolve(p.O_F_ext, p.JJt_L, self._Jtau)
         p.O_F_ext *= -1.0

@@ -47,6 +47,7 @@ class Percept:
     c: Vec = field(default_factory=lambda: _z(N_JOINTS))  # (7,) Nm, C(q, dq) dq
     g: Vec = field(default_factory=lambda: _z(N_JOINTS))  # (7,) Nm, gravity torques
     J: Vec = field(default_factory=lambda: _z(6, N_JOINTS))  # (6,7) zero Jacobian at the EE
+    JJt_L: Vec = field(default_factory=lambda: np.eye(6))  # (6,6) Cholesky factor of J Jᵀ + λI
     # body status
     body_error: str | None = None
     brakes_locked: bool = False
@@ -54,7 +55,20 @@ class Percept:
     def copy_into(self, other: Percept) -> None:
         """Copy every field into ``other`` without allocating."""
         other.time_s = self.time_s
-        for name in ("q", "dq", "tau_J", "tau_ext", "O_T_EE", "O_dP_EE", "O_F_ext", "M", "c", "g", "J"):
+        for name in (
+            "q",
+            "dq",
+            "tau_J",
+            "tau_ext",
+            "O_T_EE",
+            "O_dP_EE",
+            "O_F_ext",
+            "M",
+            "c",
+            "g",
+            "J",
+            "JJt_L",
+        ):
             getattr(other, name)[...] = getattr(self, name)
         other.gripper_width_m = self.gripper_width_m
         other.gripper_grasped = self.gripper_grasped

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import functools
 import math
-from typing import Any
+from typing import Any, ClassVar
 
 import mujoco
 import numpy as np
@@ -43,7 +43,7 @@ START_HEIGHT_M = 0.06  # start this far above the approach pose
 class InsertionScene:
     name = "insertion"
     graspable = ("peg",)
-    params = {
+    params: ClassVar[dict[str, ParamSpec]] = {
         "peg_radius": ParamSpec(0.005, 0.003, 0.012, "m", geometry=True),
         "peg_length": ParamSpec(0.05, 0.03, 0.08, "m", geometry=True),
         "clearance": ParamSpec(0.0005, 0.00005, 0.003, "m", geometry=True, doc="radial"),

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, ClassVar
 
 import mujoco
 import numpy as np
@@ -14,7 +14,7 @@ from mios.model.panda import Q_READY
 class TableScene:
     name = "table"
     graspable: tuple[str, ...] = ()
-    params = {"friction": ParamSpec(0.5, 0.05, 1.5, "1")}
+    params: ClassVar[dict[str, ParamSpec]] = {"friction": ParamSpec(0.5, 0.05, 1.5, "1")}
 
     def build(self, spec: mujoco.MjSpec, p: dict[str, float]) -> None:
         add_table(spec, friction=p["friction"])

@@ -1,0 +1,164 @@
+"""Runs the core loop in its own thread, paced (realtime) or back to back (fast).
+
+- ``realtime``: one cycle per millisecond against the wall clock (sleep, then spin for the last
+  ``spin_s``), with overrun accounting: a cycle that starts late is counted, and the schedule
+  skips ahead instead of bursting to catch up.
+- ``fast``: while an activity runs, cycles run back to back and time is simulation time; while
+  idle, the loop paces at wall-clock rate so an idle daemon costs a few % of a core.
+
+Other threads never touch the loop's objects: they ``submit`` callables, which the loop thread
+runs between two cycles, and read the latest state through ``LoopRunner.snapshot``.
+"""
+
+from __future__ import annotations
+
+import collections
+import logging
+import threading
+import time
+from collections.abc import Callable
+from concurrent.futures import Future
+from typing import Any, TypeVar
+
+import numpy as np
+
+from mios.core.loop import IDLE, CoreLoop
+from mios.core.percept import Percept, StateSnapshot
+
+log = logging.getLogger("mios.core")
+T = TypeVar("T")
+
+FAST, REALTIME = "fast", "realtime"
+
+
+class LoopRunner:
+    def __init__(self, loop: CoreLoop, mode: str = FAST, spin_s: float = 0.0002) -> None:
+        if mode not in (FAST, REALTIME):
+            from mios.errors import ConfigError
+
+            raise ConfigError(f"mode must be 'fast' or 'realtime', got {mode!r}")
+        self.loop = loop
+        self.mode = mode
+        self.spin_s = spin_s
+        self.period_s = loop.body.dt_s
+        self._requests: collections.deque[tuple[Callable[[], Any], Future[Any]]] = collections.deque()
+        self._thread: threading.Thread | None = None
+        self._running = threading.Event()
+        self._lock = threading.Lock()
+        self._pub = Percept()
+        self._read = Percept()
+        loop.percept.copy_into(self._pub)
+        self._pub_meta: tuple[str, str | None, dict[str, str] | None] = (loop.mode, None, None)
+        self.overruns = 0
+        self.periods: collections.deque[float] = collections.deque(maxlen=200_000)
+        self.record_periods = False
+        self.on_cycle: list[Callable[[CoreLoop], None]] = []
+        self.extra_state: Callable[[], dict[str, Any]] = dict
+
+    # --- cross-thread API --------------------------------------------------------------------------
+    def submit(self, fn: Callable[[], T]) -> Future[T]:
+        """Run ``fn`` on the loop thread between two cycles; returns a Future of its result."""
+        fut: Future[T] = Future()
+        if self._thread is None or not self._thread.is_alive():
+            try:
+                fut.set_result(fn())
+            except Exception as exc:
+                fut.set_exception(exc)
+            return fut
+        self._requests.append((fn, fut))
+        return fut
+
+    def call(self, fn: Callable[[], T], timeout: float = 5.0) -> T:
+        return self.submit(fn).result(timeout)
+
+    def snapshot(self) -> StateSnapshot:
+        """The latest state. The loop only copies its percept into a buffer (a few µs); the
+        snapshot is built here, in the reader's thread."""
+        with self._lock:
+            self._pub.copy_into(self._read)
+            mode, uuid, fault = self._pub_meta
+        return StateSnapshot.from_percept(
+            self._read, mode, task_uuid=uuid, error=fault, extra=self.extra_state()
+        )
+
+    # --- thread ------------------------------------------------------------------------------------
+    def start(self) -> None:
+        if self._thread is not None:
+            return
+        self._running.set()
+        self._thread = threading.Thread(target=self._run, name="mios-core-loop", daemon=True)
+        self._thread.start()
+
+    def stop(self, timeout: float = 5.0) -> None:
+        self._running.clear()
+        if self._thread is not None:
+            self._thread.join(timeout)
+        self._thread = None
+        while self._requests:
+            fn, fut = self._requests.popleft()
+            try:
+                fut.set_result(fn())
+            except Exception as exc:
+                fut.set_exception(exc)
+
+    def _drain(self) -> None:
+        while self._requests:
+            fn, fut = self._requests.popleft()
+            try:
+                fut.set_result(fn())
+            except Exception as exc:
+                fut.set_exception(exc)
+
+    def _publish(self) -> None:
+        lp = self.loop
+        meta = (lp.mode, getattr(lp.activity, "task_uuid", None), lp.fault.to_dict() if lp.fault else None)
+        with self._lock:
+            lp.percept.copy_into(self._pub)
+            self._pub_meta = meta
+
+    def _run(self) -> None:
+        lp = self.loop
+        period = self.period_s
+        next_t = time.perf_counter()
+        last = next_t
+        publish_every = 1
+        while self._running.is_set():
+            self._drain()
+            lp.step()
+            for hook in self.on_cycle:
+                hook(lp)
+            if lp.cycles % publish_every == 0:
+                self._publish()
+            if self.mode == FAST and lp.mode != IDLE and lp.fault is None:
+                next_t = time.perf_counter()
+                continue
+            next_t += period
+            now = time.perf_counter()
+            if now > next_t:
+                self.overruns += 1
+                next_t = now  # skip ahead, never burst
+            else:
+                rest = next_t - now - self.spin_s
+                if rest > 0:
+                    time.sleep(rest)
+                while time.perf_counter() < next_t:
+                    pass
+            t = time.perf_counter()
+            if self.record_periods:
+                self.periods.append(t - last)
+            last = t
+
+    def period_stats(self) -> dict[str, float]:
+        a = np.array(self.periods)
+        if a.size == 0:
+            return {}
+        jitter = np.abs(a - self.period_s)
+        return {
+            "n": float(a.size),
+            "p50_us": float(np.percentile(jitter, 50) * 1e6),
+            "p99_us": float(np.percentile(jitter, 99) * 1e6),
+            "p999_us": float(np.percentile(jitter, 99.9) * 1e6),
+            "max_us": float(jitter.max() * 1e6),
+            "over_1ms": float(np.sum(a > 2 * self.period_s)),
+            "overruns": float(self.overruns),
+        }
