@@ -50,6 +50,7 @@ def expected_improvement(mu: np.ndarray, sd: np.ndarray, best: float, xi: float)
 
 class BayesOpt(Optimizer):
     name = "bo"
+    FANTASY_POOL = 300
 
     def __init__(
         self,
@@ -150,22 +151,33 @@ class BayesOpt(Optimizer):
         gpc = self._feasibility(X, s, optimise) if feasible_mode else None
         best = float(y[s].min()) if feasible_mode else float(y.min())
         ystd = float(np.std(yr)) or 1.0
+        xi = self.options["xi"] * ystd
+        cand = self._candidates(Xr, yr)
+        pof = self.p_success(gpc, cand) if gpc is not None else np.ones(len(cand))
+        mu, sd = self._believer(gp, Xr, yr, pending).predict(cand, return_std=True)
+        score = expected_improvement(mu, sd, best, xi) * pof
+        top = np.argsort(score)[-self.FANTASY_POOL :]  # batch members are picked among these
         chosen: list[np.ndarray] = []
-        for _ in range(n):
-            fantasy = pending + chosen
-            model = gp
-            if fantasy:  # kriging believer: pending points at their predicted mean
-                F = np.asarray(fantasy)
-                model = GaussianProcessRegressor(kernel=gp.kernel_, normalize_y=True, optimizer=None)
-                model.fit(np.vstack([Xr, F]), np.concatenate([yr, gp.predict(F)]))
-            cand = self._candidates(Xr, yr)
-            mu, sd = model.predict(cand, return_std=True)
-            score = expected_improvement(mu, sd, best, self.options["xi"] * ystd)
-            if gpc is not None:
-                score = score * self.p_success(gpc, cand)
+        for j in range(n):
+            if j > 0:  # the fantasies of the points chosen so far lower sd near them
+                mu_t, sd_t = self._believer(gp, Xr, yr, pending + chosen).predict(cand[top], return_std=True)
+                mu[top], sd[top] = mu_t, sd_t
+                score[top] = expected_improvement(mu_t, sd_t, best, xi) * pof[top]
             i = int(np.argmax(score)) if np.any(score > 0) else int(np.argmin(mu - sd))
             chosen.append(cand[i])
+            score[i] = -np.inf
         return chosen
+
+    @staticmethod
+    def _believer(
+        gp: GaussianProcessRegressor, X: np.ndarray, y: np.ndarray, fantasy: list[np.ndarray]
+    ) -> GaussianProcessRegressor:
+        """Kriging believer: the model with pending points observed at their predicted mean."""
+        if not fantasy:
+            return gp
+        F = np.asarray(fantasy)
+        model = GaussianProcessRegressor(kernel=gp.kernel_, normalize_y=True, optimizer=None)
+        return model.fit(np.vstack([X, F]), np.concatenate([y, gp.predict(F)]))
 
     def _candidates(self, X: np.ndarray, y: np.ndarray) -> np.ndarray:
         parts = [self._rng.random((self.options["candidates"], self.dim))]

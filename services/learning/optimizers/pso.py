@@ -68,11 +68,11 @@ class PSO(Optimizer):
 
     def _ask(self, n: int) -> list[np.ndarray]:
         out = self._pop_injected(n)  # scouts: injected points beyond the fresh particles
-        m = self.particles
+        m, start = self.particles, self._next
         for step in range(m):
             if len(out) == n:
                 break
-            i = (self._next + step) % m
+            i = (start + step) % m
             if not self._busy[i]:
                 self._busy[i] = True
                 out.append(self._x[i].copy())
