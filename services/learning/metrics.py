@@ -29,8 +29,15 @@ from scipy.stats import norm
 from mios.errors import ValidationError
 
 
+def _array(values: object, field: str) -> np.ndarray:
+    try:
+        return np.asarray(values, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise ValidationError(field, f"must be numbers of equal lengths ({exc})") from exc
+
+
 def _costs(costs: Sequence[float] | np.ndarray, field: str = "costs") -> np.ndarray:
-    c = np.asarray(costs, dtype=float).reshape(-1)
+    c = _array(costs, field).reshape(-1)
     if c.size == 0:
         raise ValidationError(field, "needs at least one trial")
     if not np.all(np.isfinite(c)):
@@ -41,7 +48,7 @@ def _costs(costs: Sequence[float] | np.ndarray, field: str = "costs") -> np.ndar
 def _durations(durations: Sequence[float] | np.ndarray | None, n: int, field: str) -> np.ndarray:
     if durations is None:
         return np.ones(n)
-    d = np.asarray(durations, dtype=float).reshape(-1)
+    d = _array(durations, field).reshape(-1)
     if d.shape != (n,):
         raise ValidationError(field, f"needs one duration per trial ({n})")
     if not np.all(np.isfinite(d)) or np.any(d < 0):
@@ -77,7 +84,7 @@ def mean_with_ci(
     ``curves`` is ``(n, trials)``, e.g. one Q_c,m curve per repeat; returns ``(mean, i_c)`` per
     trial, so the band is ``mean ± i_c``.
     """
-    a = np.asarray(curves, dtype=float)
+    a = _array(curves, "curves")
     if a.ndim != 2 or a.shape[1] == 0:
         raise ValidationError("curves", "must be (repeats, trials) with equal lengths")
     if not np.all(np.isfinite(a)):
@@ -93,7 +100,7 @@ def alsr(successes: Sequence[Sequence[bool]] | np.ndarray, window: int = 1) -> n
     ``window > 1`` additionally averages over the last ``window`` trials (the time-window
     averaging of Fig. 4.11); the first values average over the trials available.
     """
-    s = np.asarray(successes, dtype=float)
+    s = _array(successes, "successes")
     if s.ndim == 1:
         s = s.reshape(1, -1)
     if s.ndim != 2 or s.shape[1] == 0:
