@@ -13,7 +13,6 @@
 
 from __future__ import annotations
 
-import math
 from typing import Any
 
 import mujoco
@@ -24,6 +23,7 @@ from mios.body.panda_mjcf import BRAKE_PREFIX, DT_S, TCP_SITE, panda_spec
 from mios.body.protocol import GripperStatus
 from mios.body.scenes import make_scene
 from mios.body.scenes.base import describe_params, resolve_params
+from mios.control import kernels
 from mios.control.command import GripperRequest
 from mios.core.percept import N_JOINTS, Percept, Vec
 from mios.errors import BodyError
@@ -84,8 +84,6 @@ class MujocoBody:
         self._q_max = m.jnt_range[[m.joint(j).id for j in ARM_JOINTS], 1].copy()
         self._q_lo = self._q_min + Q_LIMIT_MARGIN_RAD
         self._q_hi = self._q_max - Q_LIMIT_MARGIN_RAD
-        self._inv_dq_max = 1.0 / DQ_MAX_RADPS
-        self._w1, self._w2, self._w3 = np.zeros(N_JOINTS), np.zeros(N_JOINTS), np.zeros(N_JOINTS)
         self._brake_eq = np.array([m.equality(BRAKE_PREFIX + j).id for j in ARM_JOINTS])
         self._site = m.site(TCP_SITE).id
         self.gripper_sim = SimGripper(m, self.data, self.scene.graspable)
@@ -161,13 +159,14 @@ class MujocoBody:
 
     def control(self, tau_d: Vec) -> None:
         d = self.data
-        if self._error is None and not self._brakes:
-            if not np.all(np.isfinite(tau_d)):
-                self._fault("non-finite joint torque command refused")
-            else:
-                step = TAU_RATE_MAX_NMPS * DT_S
-                np.clip(tau_d, self._tau_prev - step, self._tau_prev + step, out=self._tau_cmd)
-                np.clip(self._tau_cmd, -TAU_MAX_NM, TAU_MAX_NM, out=self._tau_cmd)
+        if (
+            self._error is None
+            and not self._brakes
+            and not kernels.torque_limits(
+                tau_d, self._tau_prev, TAU_RATE_MAX_NMPS * DT_S, TAU_MAX_NM, self._tau_cmd
+            )
+        ):
+            self._fault("non-finite joint torque command refused")
         if self._error is not None or self._brakes:
             self._tau_cmd[:] = 0.0
         self._tau_prev[:] = self._tau_cmd
@@ -179,23 +178,19 @@ class MujocoBody:
 
     def _check_limits(self) -> None:
         d = self.data
-        q = d.qpos[self._qadr[0] : self._qadr[0] + N_JOINTS]
-        dq = d.qvel[:N_JOINTS]
-        np.subtract(q, self._q_lo, out=self._w1)
-        np.subtract(self._q_hi, q, out=self._w2)
-        np.abs(dq, out=self._w3)
-        self._w3 *= self._inv_dq_max
-        qacc_ok = math.isfinite(float(d.qacc @ d.qacc))
-        if self._w1.min() >= 0.0 and self._w2.min() >= 0.0 and self._w3.max() <= 1.0 and qacc_ok:
+        a = self._qadr[0]
+        code = kernels.joint_limit_code(
+            d.qpos[a : a + N_JOINTS], d.qvel[:N_JOINTS], self._q_lo, self._q_hi, DQ_MAX_RADPS, d.qacc
+        )
+        if code == 0:
             return
-        if self._w1.min() < 0.0 or self._w2.min() < 0.0:
-            j = int(np.argmin(np.minimum(self._w1, self._w2)))
-            self._fault(f"joint_position_limits_violation: joint {j + 1} at {q[j]:.4f} rad")
-        elif self._w3.max() > 1.0:
-            j = int(np.argmax(self._w3))
-            self._fault(f"joint_velocity_limits_violation: joint {j + 1} at {dq[j]:.3f} rad/s")
-        else:
+        if code == -1:
             self._fault("simulation diverged")
+        elif code < 100:
+            self._fault(f"joint_position_limits_violation: joint {code} at {d.qpos[a + code - 1]:.4f} rad")
+        else:
+            j = code - 101
+            self._fault(f"joint_velocity_limits_violation: joint {j + 1} at {d.qvel[j]:.3f} rad/s")
 
     def _fault(self, reason: str) -> None:
         self._error = reason

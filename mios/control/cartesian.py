@@ -15,11 +15,10 @@ from __future__ import annotations
 
 import math
 
-import mujoco
 import numpy as np
 
+from mios.control import kernels
 from mios.control.command import Command
-from mios.control.rotation import rotvec_error
 from mios.core.percept import N_JOINTS, Percept, Vec
 from mios.errors import ValidationError
 
@@ -67,51 +66,13 @@ class CartesianImpedance:
         self._lam_diag[:] = np.diag(np.linalg.inv(Lam_inv + 1e-9 * np.eye(6)))  # diagonal of Λ
 
     def step(self, p: Percept, c: Command) -> Vec:
-        # pose error in the base frame
-        np.subtract(c.O_T_EE_d[:3, 3], p.O_T_EE[:3, 3], out=self.e[:3])
-        rotvec_error(c.O_T_EE_d[:3, :3], p.O_T_EE[:3, :3], self.e[3:])
-        np.subtract(c.O_dP_EE_d, p.O_dP_EE, out=self.edot)
         if self._cycle % 10 == 0:  # Λ varies slowly with q: refresh at 100 Hz
             self._update_lambda(p)
         self._cycle += 1
-        # D_ii = 2 ζ sqrt(Λ_ii K_ii)
-        np.multiply(self._lam_diag, c.K_x, out=self.D)
-        np.sqrt(self.D, out=self.D)
-        self.D *= 2.0 * self.zeta
-        S = c.force_axes
-        F = self.F
-        # impedance on the free axes: (1 - S) K e
-        np.subtract(1.0, S, out=self._tmp6)
-        self._tmp6 *= c.K_x
-        np.multiply(self._tmp6, self.e, out=F)
-        # damping on every axis
-        np.multiply(self.D, self.edot, out=self._tmp6)
-        F += self._tmp6
-        # force PID along S
-        if S.any():
-            np.subtract(c.F_d, p.O_F_ext, out=self._tmp6)  # force error
-            self._tmp6 *= S
-            self.h_i += self._tmp6 * self.dt
-            np.clip(self.h_i, -self.integral_limit, self.integral_limit, out=self.h_i)
-            F += S * c.F_d + self.k_p * self._tmp6 + self.k_i * self.h_i
-        else:
-            self.h_i[:] = 0.0
-        F += c.F_ff
-        # τ = Jᵀ F + nullspace + Coriolis
-        np.dot(p.J.T, F, out=self.tau)
-        self._nullspace(p, c)
-        self.tau += p.c
+        kernels.cartesian_step(
+            p.O_T_EE, c.O_T_EE_d, p.O_dP_EE, c.O_dP_EE_d, c.K_x, c.force_axes, c.F_d, p.O_F_ext, c.F_ff,
+            self.h_i, self._lam_diag, self.zeta, self.k_p, self.k_i, self.dt, self.integral_limit,
+            p.J, p.JJt_L, p.q, p.dq, c.q_null, self.K_null, self.D_null, p.c,
+            self.e, self.edot, self.D, self.F, self.tau, self._tmp7, self._y6,
+        )  # fmt: skip
         return self.tau
-
-    def _nullspace(self, p: Percept, c: Command) -> None:
-        """τ_null = (I - Jᵀ (J Jᵀ)⁻¹ J) τ₀ with τ₀ = K_n (q_n - q) - D_n q̇ (uses Ω's factor of J Jᵀ)."""
-        if self.K_null <= 0.0:
-            return
-        t0 = self._tmp7
-        np.subtract(c.q_null, p.q, out=t0)
-        t0 *= self.K_null
-        t0 -= self.D_null * p.dq
-        np.dot(p.J, t0, out=self._tmp6)
-        mujoco.mju_cholSolve(self._y6, p.JJt_L, self._tmp6)
-        self.tau += t0
-        self.tau -= p.J.T @ self._y6

@@ -8,10 +8,10 @@ the robot exerts on the environment (the sign convention of eq. 2.5; see mios.co
 
 from __future__ import annotations
 
-import mujoco
 import numpy as np
 
 from mios.body.protocol import Body
+from mios.control import kernels
 from mios.core.percept import Percept
 from mios.model.panda import PandaModel
 
@@ -22,16 +22,10 @@ class InputProcessor:
     def __init__(self, body: Body, model: PandaModel) -> None:
         self.body = body
         self.model = model
-        self._Jtau = np.zeros(6)
-        self._eye = np.eye(6) * DLS_LAMBDA
+        self._work = np.zeros((6, 6))
 
     def update(self, p: Percept) -> None:
         self.body.read(p)
         self.model.update_percept(p)
-        J = p.J
-        np.dot(J, J.T, out=p.JJt_L)
-        p.JJt_L += self._eye
-        mujoco.mju_cholFactor(p.JJt_L, 0.0)  # in place; reused by the nullspace projection
-        np.dot(J, p.tau_ext, out=self._Jtau)
-        mujoco.mju_cholSolve(p.O_F_ext, p.JJt_L, self._Jtau)
-        p.O_F_ext *= -1.0
+        # L = chol(J Jᵀ + λI) (kept in Ω for the nullspace projection); O_F_ext = -(J Jᵀ+λI)⁻¹ J τ_ext
+        kernels.external_wrench(p.J, p.tau_ext, DLS_LAMBDA, p.JJt_L, self._work, p.O_F_ext)

@@ -13,6 +13,7 @@ import math
 
 import numpy as np
 
+from mios.control import kernels
 from mios.core.percept import N_JOINTS, Percept, Vec
 from mios.safety.limits import SafetyLimits
 
@@ -32,42 +33,28 @@ class TorqueSafety:
 
     def filter(self, p: Percept, tau: Vec) -> str | None:
         """Write the limited torque into ``self.out``; return a fault reason or None."""
-        if not np.all(np.isfinite(tau)):
-            self.out[:] = 0.0
-            self._prev[:] = 0.0
-            return "non-finite joint torque from the controller pipeline"
         lim = self.lim
-        zone = lim.joint_limit_zone_rad
-        # repulsion near the limits
-        d_lo = p.q - self.q_min
-        d_hi = self.q_max - p.q
-        self._rep[:] = 0.0
-        near_lo = d_lo < zone
-        near_hi = d_hi < zone
-        if near_lo.any() or near_hi.any():
-            self._rep += np.where(
-                near_lo, lim.joint_limit_K * (zone - d_lo) - lim.joint_limit_D * np.minimum(p.dq, 0.0), 0.0
-            )
-            self._rep -= np.where(
-                near_hi, lim.joint_limit_K * (zone - d_hi) + lim.joint_limit_D * np.maximum(p.dq, 0.0), 0.0
-            )
-        np.add(tau, self._rep, out=self.out)
-        np.clip(self.out, -self.tau_max, self.tau_max, out=self.out)
-        np.clip(self.out, self._prev - self.step_max, self._prev + self.step_max, out=self.out)
-        self._prev[:] = self.out
-        return None
+        ok = kernels.stage2_torque(
+            tau, p.q, p.dq, self.q_min, self.q_max, self.tau_max, self._prev, self.step_max,
+            lim.joint_limit_zone_rad, lim.joint_limit_K, lim.joint_limit_D, self.out,
+        )  # fmt: skip
+        return None if ok else "non-finite joint torque from the controller pipeline"
 
     def reflex(self, p: Percept) -> str | None:
         """A collision/contact reflex: the external load exceeds its threshold."""
+        lim = self.lim
+        code = kernels.reflex_code(p.O_F_ext, p.tau_ext, lim.F_reflex_N, lim.M_reflex_Nm, self.tau_reflex)
+        if code == 0:
+            return None
         F = p.O_F_ext
-        f = math.sqrt(F[0] * F[0] + F[1] * F[1] + F[2] * F[2])
-        if f > self.lim.F_reflex_N:
-            return f"cartesian_reflex: external force {f:.1f} N exceeds {self.lim.F_reflex_N} N"
-        m = math.sqrt(F[3] * F[3] + F[4] * F[4] + F[5] * F[5])
-        if m > self.lim.M_reflex_Nm:
-            return f"cartesian_reflex: external torque {m:.1f} Nm exceeds {self.lim.M_reflex_Nm} Nm"
-        over = np.abs(p.tau_ext) > self.tau_reflex
-        if over.any():
-            j = int(np.argmax(np.abs(p.tau_ext) / self.tau_reflex))
-            return f"joint_reflex: external torque {p.tau_ext[j]:.1f} Nm at joint {j + 1}"
-        return None
+        if code == 1:
+            return f"cartesian_reflex: external force {math.hypot(*F[:3]):.1f} N exceeds {lim.F_reflex_N} N"
+        if code == 2:
+            return (
+                f"cartesian_reflex: external torque {math.hypot(*F[3:]):.1f} Nm exceeds {lim.M_reflex_Nm} Nm"
+            )
+        j = code - 3
+        return (
+            f"joint_reflex: external torque {p.tau_ext[j]:.1f} Nm at joint {j + 1}"
+            f" exceeds {self.tau_reflex[j]} Nm"
+        )
