@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import collections
 import logging
+import os
 import threading
 import time
 from collections.abc import Callable
@@ -32,7 +33,9 @@ FAST, REALTIME = "fast", "realtime"
 
 
 class LoopRunner:
-    def __init__(self, loop: CoreLoop, mode: str = FAST, spin_s: float = 0.0002) -> None:
+    def __init__(
+        self, loop: CoreLoop, mode: str = FAST, spin_s: float = 0.0002, rt_priority: int = 80
+    ) -> None:
         if mode not in (FAST, REALTIME):
             from mios.errors import ConfigError
 
@@ -40,6 +43,8 @@ class LoopRunner:
         self.loop = loop
         self.mode = mode
         self.spin_s = spin_s
+        self.rt_priority = rt_priority
+        self.realtime_priority = False
         self.period_s = loop.body.dt_s
         self._requests: collections.deque[tuple[Callable[[], Any], Future[Any]]] = collections.deque()
         self._thread: threading.Thread | None = None
@@ -116,7 +121,20 @@ class LoopRunner:
             lp.percept.copy_into(self._pub)
             self._pub_meta = meta
 
+    def _set_realtime_priority(self) -> None:
+        """Ask for SCHED_FIFO for the loop thread (as a real-time control loop should run);
+        without the privilege, stay at normal priority and say so once."""
+        if self.rt_priority <= 0 or not hasattr(os, "sched_setscheduler"):
+            return
+        try:
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(self.rt_priority))
+            self.realtime_priority = True
+        except (PermissionError, OSError) as exc:
+            log.warning("core loop runs without real-time priority (%s)", exc)
+
     def _run(self) -> None:
+        if self.mode == REALTIME:
+            self._set_realtime_priority()
         lp = self.loop
         period = self.period_s
         next_t = time.perf_counter()
