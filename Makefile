@@ -6,7 +6,7 @@ STAMP  := $(VENV)/.installed
 JONGODB_PKG := @jongodb/memory-server-bin-linux-x64-gnu
 JONGODB := .tools/node_modules/$(JONGODB_PKG)/bin/jongodb
 
-.PHONY: setup demo test check bench clean proto
+.PHONY: setup demo test check bench bench-all clean proto
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -33,6 +33,19 @@ check: $(STAMP)
 
 bench: $(STAMP)
 	$(PY) scripts/bench_loop.py
+
+bench-all: $(STAMP) $(JONGODB)
+	$(PY) scripts/bench_loop.py
+	$(PY) scripts/bench_skill_cycle.py
+	-$(PY) scripts/bench_skills.py
+	MIOS_JONGODB=$(abspath $(JONGODB)) $(PY) scripts/bench_memory.py
+	$(PY) scripts/bench_interface.py
+	-$(PY) scripts/bench_daemon.py
+	$(PY) scripts/bench_optimizers.py
+	-$(PY) scripts/bench_learning.py
+
+proto: $(STAMP)
+	$(PY) -m mios.interface.protogen
 
 clean:
 	rm -rf $(VENV) .tools build *.egg-info
