@@ -401,10 +401,10 @@ class TaskEngine:
             self.memory.put_result(result)
         except MiosError as exc:
             log.error("task %s: result not stored: %s", task.uuid, exc)
-        task.future.set_result(result)
         self.events.emit(
             TaskEvent("finished", task.uuid, time.time(), state=state, error=result["error"], result=result)
         )
+        task.future.set_result(result)
 
     def _next(self, cancel: bool) -> None:
         with self._lock:

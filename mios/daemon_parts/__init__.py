@@ -1,0 +1,1 @@
+"""Pieces of the daemon (``mios serve``): the RobotService implementation, scene objects, logging."""

@@ -1,0 +1,173 @@
+"""``DaemonService``: the RobotService of the daemon (mios.interface.service) on the real core.
+
+Everything that touches the robot runs on the core loop's thread through ``LoopRunner.submit``
+and is awaited with ``asyncio.wrap_future``, so the event loop never blocks on the robot; reads of
+the state use the runner's published snapshot. Memory calls are RAM operations (the long-term
+store is written by memory's own thread). Refusals (a task running, the wrong mode, bad values)
+raise MiosError subclasses that name the field and what is valid.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import logging
+from collections.abc import Callable
+from typing import Any, TypeVar
+
+from mios.body.mujoco_body import MujocoBody
+from mios.control.command import GripperRequest
+from mios.core.percept import StateSnapshot
+from mios.core.runner import LoopRunner
+from mios.daemon_parts.scene_objects import refresh_scene_objects
+from mios.errors import BodyError, TaskError
+from mios.memory import Memory, ObjectRecord
+from mios.tasks import TaskEngine
+
+log = logging.getLogger("mios.daemon")
+T = TypeVar("T")
+JSONDict = dict[str, Any]
+GRIPPER_POLL_S = 0.005
+GRIPPER_SLACK_S = 3.0
+
+
+def _record(rec: ObjectRecord) -> JSONDict:
+    d = rec.to_dict()
+    d["object"] = rec.name
+    return d
+
+
+class DaemonService:
+    """Implements :class:`mios.interface.service.RobotService` for one simulated robot."""
+
+    def __init__(self, runner: LoopRunner, body: MujocoBody, memory: Memory, engine: TaskEngine) -> None:
+        self.runner = runner
+        self.body = body
+        self.memory = memory
+        self.engine = engine
+        self._skills = {"skills": engine.registry.describe_all()}
+
+    async def _on_loop(self, fn: Callable[[], T], timeout: float = 30.0) -> T:
+        return await asyncio.wait_for(asyncio.wrap_future(self.runner.submit(fn)), timeout)
+
+    def _refuse_while_busy(self, what: str) -> None:
+        current = self.engine.current
+        if current is not None or self.engine.busy:
+            raise TaskError(f"cannot {what} while task {current} runs; stop_task first", running=current)
+
+    # --- state -------------------------------------------------------------------------------------
+    def latest_state(self) -> StateSnapshot:
+        return self.runner.snapshot()
+
+    async def get_state(self) -> JSONDict:
+        d = self.runner.snapshot().to_dict()
+        status = self.memory.status()
+        d["memory"] = status
+        d["degraded"] = not bool(status.get("connected", True))
+        d["queued"] = self.engine.queued
+        return d
+
+    async def list_skills(self) -> JSONDict:
+        return self._skills
+
+    # --- tasks -------------------------------------------------------------------------------------
+    async def start_task(self, skills: list[JSONDict], queue: bool = False) -> JSONDict:
+        return {"task_uuid": self.engine.submit(skills, queue=queue)}
+
+    async def wait_for_task(self, task_uuid: str, timeout: float | None = None) -> JSONDict:
+        return await self.engine.wait(task_uuid, timeout)
+
+    async def stop_task(self, task_uuid: str | None = None, empty_queue: bool = False) -> JSONDict:
+        stopped = await asyncio.wrap_future(self.engine.stop(task_uuid, empty_queue))
+        return {"stopped": bool(stopped)}
+
+    # --- objects -----------------------------------------------------------------------------------
+    async def set_object(self, object: str, O_T_OB: list[float], **props: Any) -> JSONDict:
+        return _record(self.memory.set_object({**props, "name": object, "O_T_OB": O_T_OB}))
+
+    async def get_object(self, object: str) -> JSONDict:
+        return _record(self.memory.get_object(object))
+
+    async def teach_object(self, object: str, **props: Any) -> JSONDict:
+        snap = self.runner.snapshot()
+        data = {**props, "name": object, "O_T_OB": list(snap.O_T_EE), "q": list(snap.q)}
+        return _record(self.memory.set_object(data, merge=True))
+
+    async def list_objects(self) -> JSONDict:
+        return {"objects": [_record(r) for r in self.memory.list_objects()]}
+
+    # --- gripper -----------------------------------------------------------------------------------
+    async def _gripper(self, req: GripperRequest) -> JSONDict:
+        self._refuse_while_busy(f"use the gripper ({req.action})")
+        body = self.body
+        await self._on_loop(lambda: body.gripper(req))
+        travel_s = 0.08 / max(req.speed_mps, 1e-3)  # the whole stroke at the requested speed
+        deadline = asyncio.get_running_loop().time() + travel_s + GRIPPER_SLACK_S
+        while True:
+            status = await self._on_loop(body.gripper_status)
+            if not status.busy:
+                break
+            if asyncio.get_running_loop().time() > deadline:
+                raise BodyError(f"gripper {req.action} did not finish in time", width=status.width_m)
+            await asyncio.sleep(GRIPPER_POLL_S)
+        ok = bool(status.last_success) if status.last_action == req.action else False
+        return {"success": ok, "width": float(status.width_m), "grasped": bool(status.grasped)}
+
+    async def grasp(
+        self,
+        width: float,
+        speed: float,
+        force: float,
+        epsilon_inner: float | None = None,
+        epsilon_outer: float | None = None,
+    ) -> JSONDict:
+        eps_in = 0.005 if epsilon_inner is None else epsilon_inner
+        eps_out = 0.005 if epsilon_outer is None else epsilon_outer
+        return await self._gripper(GripperRequest("grasp", width, speed, force, eps_in, eps_out))
+
+    async def move_gripper(self, width: float, speed: float) -> JSONDict:
+        return await self._gripper(GripperRequest("move", width, speed))
+
+    async def home_gripper(self) -> JSONDict:
+        return await self._gripper(GripperRequest("home"))
+
+    async def release_object(self) -> JSONDict:
+        return await self._gripper(GripperRequest("release", width_m=0.0))
+
+    # --- brakes, errors ----------------------------------------------------------------------------
+    async def lock_brakes(self) -> JSONDict:
+        self._refuse_while_busy("lock the brakes")
+        await self._on_loop(self.body.lock_brakes)
+        return {"locked": True}
+
+    async def unlock_brakes(self) -> JSONDict:
+        lp, body = self.runner.loop, self.body
+
+        def unlock() -> None:
+            body.unlock_brakes()  # BodyError while in error: clear_error first
+            if lp.fault is None:
+                lp.restart()  # hold where the arm is, controller state fresh
+
+        await self._on_loop(unlock)
+        return {"locked": False}
+
+    async def clear_error(self) -> JSONDict:
+        mode = await asyncio.wrap_future(self.engine.clear_error())
+        return {"mode": mode}
+
+    # --- scene (simulation only) -------------------------------------------------------------------
+    async def reset_scene(self, seed: int | None = None, overrides: JSONDict | None = None) -> JSONDict:
+        self._refuse_while_busy("reset the scene")
+        lp, body = self.runner.loop, self.body
+
+        def reset() -> dict[str, Any]:
+            info = body.reset(seed, overrides)
+            lp.clear_error()  # a reset also recovers a safety stop: fresh scene, fresh controller
+            return info
+
+        info = await self._on_loop(reset, timeout=60.0)
+        names = refresh_scene_objects(self.memory, info)
+        log.info("scene %s reset (seed %s); objects refreshed: %s", info["scene"], info["seed"], names)
+        return info
+
+    async def get_scene(self) -> JSONDict:
+        return await self._on_loop(self.body.scene_info)
