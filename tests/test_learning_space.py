@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from typing import Any
 
 import numpy as np
 import pytest
@@ -42,7 +43,7 @@ def test_out_of_range_points_are_clipped_into_the_domain() -> None:
 
 
 def test_a_problem_domain_selects_and_narrows_parameters_and_can_pin_components() -> None:
-    domain = {"K": [[1000.0, 500.0, 100.0], [2000.0, 500.0, 200.0]], "t_max_s": [1.0, 5.0]}
+    domain: dict[str, Any] = {"K": [[1000.0, 500.0, 100.0], [2000.0, 500.0, 200.0]], "t_max_s": [1.0, 5.0]}
     space = ParameterSpace.from_skill(SKILL, domain)
     assert space.names == ("K", "t_max_s")
     assert space.dim == 3  # K's middle component is pinned at 500
@@ -85,7 +86,7 @@ def test_bad_skill_descriptions_name_the_parameter_and_key() -> None:
 def test_validate_checks_names_shapes_and_bounds() -> None:
     space = ParameterSpace.from_skill(SKILL)
     space.validate({"f_push_N": 3.0, "K": [1.0, 2.0, 3.0]})
-    cases = [
+    cases: list[tuple[dict[str, Any], str]] = [
         ({"f_push_N": 3.0}, "parameters.K"),
         ({"f_push_N": 3.0, "K": [1.0, 2.0, 3.0], "bogus": 1}, "parameters.bogus"),
         ({"f_push_N": [3.0], "K": [1.0, 2.0, 3.0]}, "parameters.f_push_N"),

@@ -24,6 +24,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
+import numpy.typing as npt
 from scipy.stats import norm
 
 from mios.errors import ValidationError
@@ -93,7 +94,7 @@ def mean_with_ci(
     return a.mean(axis=0), half
 
 
-def alsr(successes: Sequence[Sequence[bool]] | np.ndarray, window: int = 1) -> np.ndarray:
+def alsr(successes: npt.ArrayLike, window: int = 1) -> np.ndarray:
     """Average learning success rate ALSR(t) = 1/n sum_l Q_s,l(t) (eq. 2.34).
 
     ``successes`` is ``(n_e, trials)``: the success indicator of trial ``t`` in repeat ``l``.

@@ -37,6 +37,7 @@ from scipy.stats import norm
 from sklearn.exceptions import ConvergenceWarning
 from sklearn.gaussian_process import GaussianProcessRegressor
 from sklearn.gaussian_process.kernels import RBF, ConstantKernel, Matern, WhiteKernel
+from threadpoolctl import threadpool_limits
 
 from services.learning.optimizers.base import Optimizer, Prior, lhs
 
@@ -134,7 +135,9 @@ class BayesOpt(Optimizer):
         while len(out) < n and self._design:
             out.append(self._design.pop(0))
         if len(out) < n:
-            out.extend(self._acquire(n - len(out), list(self._pending) + out))
+            # small matrices: BLAS threads only add overhead (2-3x slower on a shared 2-core box)
+            with threadpool_limits(limits=1):
+                out.extend(self._acquire(n - len(out), list(self._pending) + out))
         return out
 
     def _acquire(self, n: int, pending: list[np.ndarray]) -> list[np.ndarray]:

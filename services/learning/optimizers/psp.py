@@ -1,6 +1,6 @@
 """Parameter space partitioning, PSP (thesis Sec. 2.4.1.6, [321]).
 
-``PSP(dim, seed, prior=None, population=None, elite_fraction=0.3, min_successes=3,
+``PSP(dim, seed, prior=None, population=None, elite=None, min_successes=3,
 components=2, reg_covar=1e-3, max_proposals=200, svm_c=10.0, spread=2.0)``
 
 Learning runs in episodes of ``n_e = population`` trials (default 13, i.e. 10 episodes in the
@@ -9,13 +9,14 @@ whose proposals pass a filtering policy ``f``; it is updated at the end of every
 
 - proposal: a Latin hypercube in the first episode (around ``N(prior.mean, prior.sigma)`` if a
   prior is given), uniform in the second, and from then on a Gaussian mixture model fitted to the
-  elite (the best ``elite_fraction`` of the successful trials, at least ``min(dim + 1, n)``);
-  while nothing succeeded, the elite are the lowest-cost failures, so the failure heuristic
+  elite: the ``elite`` (default ``dim + 1``) best trials, successes first, so the mixture
+  contracts as results improve, and while few or no trials succeeded the failure heuristic
   guides the search; the fitted covariances are widened by ``spread`` so that the elite
   keep moving instead of collapsing on the first basin found;
 - filter: an RBF-kernel SVM trained on success (+1) against failure (-1, the thesis's ``r = -1``),
   used only once ``min_successes`` successes and at least one failure exist. Proposals are drawn
-  until the SVM accepts one (``max_proposals`` tries, else the one it rates highest).
+  (in batches of 25) until the SVM accepts one (``max_proposals`` tries, else the one it rates
+  highest).
 
 ``ask`` always returns ``n`` points; the policy changes only at episode boundaries, so agents
 never wait. Everything random comes from the optimiser's generator (GMM sampling included).
@@ -29,6 +30,7 @@ import numpy as np
 from scipy.stats import norm
 from sklearn.mixture import GaussianMixture
 from sklearn.svm import SVC
+from threadpoolctl import threadpool_limits
 
 from services.learning.optimizers.base import Optimizer, Prior, lhs
 
@@ -43,7 +45,7 @@ class PSP(Optimizer):
         seed: int,
         prior: Prior | None = None,
         population: int | None = None,
-        elite_fraction: float = 0.3,
+        elite: int | None = None,
         min_successes: int = 3,
         components: int = 2,
         reg_covar: float = 1e-3,
@@ -53,7 +55,7 @@ class PSP(Optimizer):
     ):
         super().__init__(dim, seed, prior, population)
         self.options = {
-            "elite_fraction": float(elite_fraction),
+            "elite": None if elite is None else int(elite),
             "min_successes": int(min_successes),
             "components": int(components),
             "reg_covar": float(reg_covar),
@@ -83,33 +85,39 @@ class PSP(Optimizer):
         return self._policy
 
     # ---- proposal and filter ----------------------------------------------------------------
-    def _propose(self) -> np.ndarray:
+    def _propose(self, k: int) -> np.ndarray:
+        """``k`` proposals of the current proposal policy, shape ``(k, dim)``."""
         if self._policy == "lhs" and self._design:
-            return self._design.pop(0)
+            take = self._design[:k]
+            self._design = self._design[k:]
+            rest = self._rng.random((k - len(take), self.dim))
+            return np.vstack([np.asarray(take).reshape(-1, self.dim), rest])
         if self._policy != "gmm" or self._gmm is None:
-            return self._rng.random(self.dim)
+            return self._rng.random((k, self.dim))
         w = np.asarray(self._gmm["weights"])
-        k = int(self._rng.choice(len(w), p=w / w.sum()))
-        mean = np.asarray(self._gmm["means"][k])
-        chol = np.asarray(self._gmm["chols"][k])
-        for _ in range(20):  # rejection keeps the mixture's shape inside the cube
-            x = mean + chol @ self._rng.standard_normal(self.dim)
-            if np.all((x >= 0) & (x <= 1)):
-                return x
+        means, chols = np.asarray(self._gmm["means"]), np.asarray(self._gmm["chols"])
+        comp = self._rng.choice(len(w), size=2 * k, p=w / w.sum())
+        z = self._rng.standard_normal((2 * k, self.dim))
+        x = means[comp] + np.einsum("kij,kj->ki", chols[comp], z)
+        inside = np.all((x >= 0) & (x <= 1), axis=1)  # rejection keeps the mixture's shape
+        x = np.vstack([x[inside], x[~inside]])[:k]
         return np.clip(x, 0.0, 1.0)
 
     def _sample(self) -> np.ndarray:
         if self._svm is None or (self._policy == "lhs" and self._design):
-            return self._propose()
+            return self._propose(1)[0]
         best_x, best_score = None, -np.inf
-        for _ in range(self.options["max_proposals"]):
-            x = self._propose()
-            score = float(self._svm.decision_function(x.reshape(1, -1))[0])
-            if score > 0:
-                return x
-            if score > best_score:
-                best_x, best_score = x, score
-        return best_x if best_x is not None else self._propose()
+        batch = 25
+        for _ in range(max(1, self.options["max_proposals"] // batch)):
+            xs = self._propose(batch)
+            scores = self._svm.decision_function(xs)
+            ok = np.flatnonzero(scores > 0)
+            if ok.size:
+                return xs[int(ok[0])]  # the first proposal the filter accepts
+            i = int(np.argmax(scores))
+            if scores[i] > best_score:
+                best_x, best_score = xs[i], float(scores[i])
+        return best_x if best_x is not None else self._propose(1)[0]
 
     def _ask(self, n: int) -> list[np.ndarray]:
         out = self._pop_injected(n)
@@ -124,9 +132,10 @@ class PSP(Optimizer):
 
     def tell(self, xs: Any, costs: Any, successes: Any = None) -> None:
         super().tell(xs, costs, successes)
-        while self.n_told >= (self.episode + 1) * self.episode_length:
-            self.episode += 1
-            self._update(self.episode * self.episode_length)
+        with threadpool_limits(limits=1):  # tiny fits: BLAS threads only add overhead
+            while self.n_told >= (self.episode + 1) * self.episode_length:
+                self.episode += 1
+                self._update(self.episode * self.episode_length)
 
     def _update(self, n: int) -> None:
         """End of an episode: refit filter and proposal on the first ``n`` observations."""
@@ -137,11 +146,8 @@ class PSP(Optimizer):
         if self.episode < 2:
             self._policy = "uniform"
             return
-        pool = np.flatnonzero(s) if s.any() else np.arange(len(y))
-        order = pool[np.argsort(y[pool], kind="stable")]
-        n_elite = max(
-            int(np.ceil(self.options["elite_fraction"] * len(order))), min(self.dim + 1, len(order))
-        )
+        order = np.lexsort((y, ~s))  # successes first, each group by cost
+        n_elite = min(self.options["elite"] or self.dim + 1, len(y))
         elite = X[order[:n_elite]]
         if len(elite) < 2:
             self._policy = "uniform"
