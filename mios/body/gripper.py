@@ -23,6 +23,7 @@ WIDTH_MAX_M = 0.08
 SPEED_MAX_MPS = 0.1
 STALL_SPEED_MPS = 0.002
 STALL_CYCLES = 30
+FINGER_COUPLING_SOLREF = (0.004, 1.0)
 
 
 class SimGripper:
@@ -34,6 +35,7 @@ class SimGripper:
         self._v = (model.jnt_dofadr[j1], model.jnt_dofadr[j2])
         self._finger_bodies = {model.body("panda_leftfinger").id, model.body("panda_rightfinger").id}
         self._hand = model.body("panda_hand").id
+        self._stiffen_finger_coupling()
         self._objects = {model.body(n).id: n for n in graspable}
         self._welds = {n: model.equality(f"grasp_{n}").id for n in graspable}
         self.compensate_load = True
@@ -44,6 +46,21 @@ class SimGripper:
         self._stall = 0
         self.last_action: str | None = None
         self.last_success: bool | None = None
+
+    def _stiffen_finger_coupling(self) -> None:
+        """The hand's rack couples the fingers rigidly: make the URDF mimic's joint equality stiff.
+
+        With MuJoCo's default (soft) equality an object off the hand's centre is grasped with the
+        fingers millimetres apart from each other's mirror image, and the object ends up off-centre.
+        """
+        m = self.m
+        j1, j2 = (m.joint(n).id for n in FINGER_JOINTS)
+        for eq in range(m.neq):
+            if m.eq_type[eq] == mujoco.mjtEq.mjEQ_JOINT and {int(m.eq_obj1id[eq]), int(m.eq_obj2id[eq])} == {
+                j1,
+                j2,
+            }:
+                m.eq_solref[eq] = FINGER_COUPLING_SOLREF
 
     def width(self) -> float:
         return float(self.d.qpos[self._q[0]] + self.d.qpos[self._q[1]])
@@ -169,6 +186,9 @@ class SimGripper:
             obj = self._between_fingers() if ok else None
             if obj is not None:
                 self._weld(obj)
+                # the held object no longer touches the fingers: keep them where they closed on
+                # it (each at half the width), so the reported width stays the object's width
+                self._goal = self._target = w / 2
             self.last_success = ok
             if not ok:  # nothing held: stop squeezing
                 self._goal = self._target = self.d.qpos[self._q[0]]
