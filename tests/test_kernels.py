@@ -5,7 +5,6 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from mios.control import kernels
-from mios.control.rotation import rotvec_error as rotvec_error_py
 
 
 def random_rotations(n: int, seed: int = 0) -> list[np.ndarray]:
@@ -19,7 +18,6 @@ def test_rotvec_error_is_the_log_map() -> None:
         kernels.rotvec_error(R_d, R, out)
         expected = Rotation.from_matrix(R_d @ R.T).as_rotvec()
         np.testing.assert_allclose(out, expected, atol=1e-9)
-        np.testing.assert_allclose(rotvec_error_py(R_d, R, np.zeros(3)), expected, atol=1e-9)
 
 
 @pytest.mark.parametrize("angle", [0.0, 1e-10, 1e-5, np.pi - 1e-3, np.pi - 1e-6])

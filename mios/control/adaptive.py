@@ -17,7 +17,7 @@ from __future__ import annotations
 import numpy as np
 
 from mios.control.command import Command
-from mios.control.rotation import rotvec_error
+from mios.control.kernels import rotvec_error
 from mios.core.percept import N_JOINTS, Percept, Vec
 from mios.errors import ValidationError
 
