@@ -1,0 +1,185 @@
+"""The ``mios-learn`` command: ``run`` one experiment against a fleet, or ``serve`` the gRPC service.
+
+``mios-learn run PROBLEM.toml --agents URL[,URL…] [--algorithm A] [--trials N] [--seed S]
+[--population P] [--db URI] [--out DIR] [--prior auto|none] [--experiment NAME] [--fresh]``
+    Progress while it runs (a bar when stdout is a terminal, one line per trial otherwise); the
+    last stdout line is the summary JSON (INTERFACES.md). Running the same experiment again
+    (same name, algorithm and seed, same store) resumes it. Exit codes: 0 finished, 1 runtime
+    failure (no agent reachable, store down, ...), 2 bad input (problem file, options: the message
+    names the field), 130 interrupted by SIGINT/SIGTERM (resumable; the summary is still printed).
+``mios-learn serve [--host H] [--port 12100] [--db URI] [--out-dir DIR]``
+    ``mios.v1.Learning`` over gRPC (start, stop, status, watch), see :mod:`.grpc_service`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import signal
+import sys
+import threading
+import time
+from collections.abc import Sequence
+from typing import Any, TextIO
+
+from mios.errors import ConfigError, LearningError, MiosError, ValidationError
+from services.learning.engine import Engine, EngineConfig
+from services.learning.experiment import PRIOR_MODES, Experiment, RunOptions
+from services.learning.optimizers import OPTIMIZER_NAMES
+from services.learning.problem import load_problem
+from services.learning.report import write_outputs
+from services.learning.store import ExperimentStore, open_store
+
+EXIT_OK, EXIT_FAIL, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
+
+
+def _parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="mios-learn", description="MIOS learning service")
+    sub = ap.add_subparsers(dest="command", required=True)
+    r = sub.add_parser("run", help="run (or resume) one learning experiment against a fleet of daemons")
+    r.add_argument("problem", help="learning problem file (TOML)")
+    r.add_argument("--agents", required=True, help="comma-separated daemon URLs ws://HOST:PORT")
+    r.add_argument("--algorithm", choices=OPTIMIZER_NAMES, help="default: the problem's (cmaes)")
+    r.add_argument("--trials", type=int, help="default: the problem's")
+    r.add_argument("--seed", type=int, help="default: the problem's (0)")
+    r.add_argument("--population", type=int, help="generation / episode size (default: the algorithm's)")
+    r.add_argument("--db", help="mongodb://HOST:PORT/DB, sqlite:///PATH or a path (default: embedded sqlite)")
+    r.add_argument("--out", help="directory for trials.jsonl, summary.json, learning_curve.png")
+    r.add_argument("--prior", choices=PRIOR_MODES, default="auto", help="start from the knowledge base")
+    r.add_argument("--experiment", help="experiment name (default: the problem's name)")
+    r.add_argument("--fresh", action="store_true", help="discard a stored experiment of the same key")
+    r.add_argument("--token", help="daemon token (default: env MIOS_TOKEN)")
+    r.add_argument("--lease-margin", type=float, default=30.0, help="s of wall time beyond t_max per trial")
+    r.add_argument(
+        "--agent-wait", type=float, default=60.0, help="s without any healthy agent before failing"
+    )
+    s = sub.add_parser("serve", help="serve mios.v1.Learning over gRPC")
+    s.add_argument("--host", default="127.0.0.1")
+    s.add_argument("--port", type=int, default=12100)
+    s.add_argument("--db", help="store URI (default: embedded sqlite)")
+    s.add_argument("--out-dir", help="parent directory for experiments' output files")
+    return ap
+
+
+class Progress:
+    """A bar on a terminal, one line per trial otherwise."""
+
+    def __init__(self, total: int, stream: TextIO):
+        self.total = total
+        self.stream = stream
+        self.tty = bool(getattr(stream, "isatty", lambda: False)())
+        self.t0 = time.monotonic()
+        self.ok = 0
+        self.best: float | None = None
+
+    def __call__(self, doc: dict[str, Any], engine: Engine) -> None:
+        done = len(engine.finished)
+        if doc["success"]:
+            self.ok += 1
+            self.best = doc["cost"] if self.best is None else min(self.best, doc["cost"])
+        rate = done / max(time.monotonic() - self.t0, 1e-9)
+        best = "-" if self.best is None else f"{self.best:.3f}"
+        if self.tty:
+            width = 30
+            fill = int(width * done / max(self.total, 1))
+            self.stream.write(
+                f"\r[{'#' * fill}{'.' * (width - fill)}] {done}/{self.total} ok {self.ok} "
+                f"best {best} {rate:.2f}/s agents {engine.healthy_agents}/{len(engine.slots)} "
+            )
+        else:
+            status = "ok" if doc["success"] else "fail"
+            self.stream.write(
+                f"trial {doc['id'] + 1}/{self.total} {status} cost {doc['cost']:.4f} best {best} "
+                f"agent {doc['agent']} seed {doc['seed']} ({doc['total_s']:.2f} s)\n"
+            )
+        self.stream.flush()
+
+    def end(self) -> None:
+        if self.tty:
+            self.stream.write("\n")
+            self.stream.flush()
+
+
+def _repeats(store: ExperimentStore, summary: dict[str, Any], own: list[dict[str, Any]]) -> list[Any]:
+    others = store.find("experiments", name=summary["experiment"], algorithm=summary["algorithm"])
+    runs = [own]
+    for d in others:
+        if d.get("key") != summary["key"]:
+            trials = [t for t in store.trials(d["key"]) if t.get("status") == "done"]
+            if trials:
+                runs.append(trials)
+    return runs
+
+
+def _agents(text: str) -> list[str]:
+    urls = [u.strip() for u in text.split(",") if u.strip()]
+    if not urls:
+        raise ValidationError("agents", "give at least one agent URL (ws://HOST:PORT)")
+    return urls
+
+
+def cmd_run(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
+    try:
+        problem = load_problem(args.problem)
+        options = RunOptions(
+            algorithm=args.algorithm, trials=args.trials, seed=args.seed, population=args.population,
+            prior=args.prior, experiment=args.experiment, fresh=args.fresh, token=args.token,
+            engine=EngineConfig(lease_margin_s=args.lease_margin, agent_wait_s=args.agent_wait),
+        )  # fmt: skip
+        stop = threading.Event()
+        store = open_store(args.db)
+    except (ValidationError, ConfigError, LearningError) as exc:
+        err.write(f"mios-learn: error: {exc}\n")
+        return EXIT_USAGE
+    except MiosError as exc:
+        err.write(f"mios-learn: error: {exc}\n")
+        return EXIT_FAIL
+    trials_total = options.trials or problem.trials
+    progress = Progress(trials_total, out)
+    previous = {}
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        previous[sig] = signal.signal(sig, lambda *_: stop.set())
+    try:
+        exp = Experiment(problem, _agents(args.agents), store, options, on_trial=progress, stop=stop)
+        summary = exp.run()
+        progress.end()
+        trials = exp.engine.finished if exp.engine else []
+        if args.out:
+            gen = int(summary.get("generation") or 13)
+            write_outputs(args.out, summary, trials, _repeats(store, summary, trials), gen)
+    except ValidationError as exc:
+        progress.end()
+        err.write(f"mios-learn: error: {exc}\n")
+        return EXIT_USAGE
+    except MiosError as exc:
+        progress.end()
+        err.write(f"mios-learn: error: {exc}\n")
+        return EXIT_FAIL
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+        store.close()
+    out.write(json.dumps(summary, allow_nan=False) + "\n")
+    out.flush()
+    return EXIT_INTERRUPTED if summary.get("state") == "interrupted" else EXIT_OK
+
+
+def cmd_serve(args: argparse.Namespace, err: TextIO) -> int:
+    from services.learning.grpc_service import serve
+
+    try:
+        return serve(args.host, args.port, db=args.db, out_dir=args.out_dir)
+    except MiosError as exc:
+        err.write(f"mios-learn: error: {exc}\n")
+        return EXIT_FAIL
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    if args.command == "run":
+        return cmd_run(args, sys.stdout, sys.stderr)
+    return cmd_serve(args, sys.stderr)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
