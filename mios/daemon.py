@@ -105,10 +105,7 @@ class Daemon:
             loop.call_soon_threadsafe(ev.set)
 
     async def shutdown(self) -> int:
-        log.info("shutting down")
-        for sig in (signal.SIGINT, signal.SIGTERM):
-            with contextlib.suppress(Exception):
-                asyncio.get_running_loop().remove_signal_handler(sig)
+        log.info("shutting down")  # the signal handlers stay: a second SIGTERM changes nothing
         if self.engine is not None:  # stop the arm first: hold still, queue emptied, results stored
             with contextlib.suppress(Exception):
                 await asyncio.wait_for(asyncio.wrap_future(self.engine.stop(empty_queue=True)), 5.0)

@@ -74,26 +74,54 @@ class ProcessDaemon:
     """``mios serve`` as a subprocess; ``stop`` sends SIGTERM and returns the exit status."""
 
     def __init__(
-        self, data_dir: str, name: str = "mios", *extra: str, mode: str = "fast", port_base: int = 0
+        self,
+        data_dir: str,
+        name: str = "mios",
+        *extra: str,
+        mode: str = "fast",
+        port_base: int = 0,
+        wait: bool = True,
     ) -> None:
         cmd = [PYTHON, "-m", "mios.cli", "serve", "--port-base", str(port_base), "--data-dir", data_dir,
                "--mode", mode, "--name", name, *extra]  # fmt: skip
+        self._t0 = time.monotonic()
         self.proc = subprocess.Popen(
             cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, bufsize=1
         )
+        self.stderr = ""
+        self.ready_s = 0.0
+        self._urls: Urls | None = None
+        self._signalled = False
+        if wait:
+            self.wait_ready()
+
+    def wait_ready(self) -> Urls:
+        """Read the ready line (blocks until the daemon accepts calls or exits)."""
+        if self._urls is not None:
+            return self._urls
         if self.proc.stdout is None:
             raise RuntimeError("no stdout pipe")
-        t0 = time.monotonic()
         line = self.proc.stdout.readline()
         if not line:
             err = self.proc.stderr.read() if self.proc.stderr else ""
             raise RuntimeError(f"daemon exited before ready: {err[-2000:]}")
-        self.ready_s = time.monotonic() - t0
-        self.urls = Urls.parse(line.strip())
-        self.stderr = ""
+        self.ready_s = time.monotonic() - self._t0
+        self._urls = Urls.parse(line.strip())
+        return self._urls
+
+    @property
+    def urls(self) -> Urls:
+        return self.wait_ready()
+
+    def terminate(self) -> None:
+        """Send SIGTERM (once) without waiting."""
+        if not self._signalled and self.proc.poll() is None:
+            self._signalled = True
+            self.proc.send_signal(signal.SIGTERM)
 
     def stop(self, timeout: float = 30.0) -> int:
-        self.proc.send_signal(signal.SIGTERM)
+        """SIGTERM (unless sent already), wait for the exit; returns the exit status."""
+        self.terminate()
         out, err = self.proc.communicate(timeout=timeout)
         self.stderr = err
         self.stdout_rest = out
