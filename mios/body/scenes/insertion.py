@@ -38,6 +38,17 @@ WALL_M = 0.015  # radial wall thickness
 GRIP_FROM_TOP_M = 0.012  # the TCP is this far below the peg's top face
 APPROACH_CLEARANCE_M = 0.010
 START_HEIGHT_M = 0.06  # start this far above the approach pose
+# The grasp is a weld between hand and peg. MuJoCo's default weld (solref 0.02 s, solimp 0.9/0.95)
+# lets a 30 g peg pivot ~5° in the fingers under 10 N at its tip — a floppy grasp that acts like a
+# compliance device and makes any insertion trivially easy. A stiff weld (0.1° under 15 N) is what
+# a firm two-finger grasp of a rigid peg gives.
+GRASP_SOLREF = (0.002, 1.0)  # time constant 2·dt, critically damped
+GRASP_SOLIMP = (0.99, 0.999, 0.001, 0.5, 2.0)
+# Peg/hole contacts: MuJoCo's default soft contact (solref 0.02 s) lets the peg sink ~0.7 mm into
+# the rim under 15 N, so it "catches" edges that a rigid part would slide over. With 8 ms the peg
+# sinks ~0.03 mm under 5 N, and the impact at 20 mm/s stays below ~30 N.
+CONTACT_SOLREF = (0.008, 1.0)
+CONTACT_SOLIMP = (0.95, 0.99, 0.001, 0.5, 2.0)
 
 
 class InsertionScene:
@@ -144,6 +155,11 @@ class InsertionScene:
         for gid in range(model.ngeom):
             if model.geom_bodyid[gid] == bid or model.geom(gid).name == "peg":
                 model.geom_friction[gid, 0] = p["friction"]
+                model.geom_solref[gid] = CONTACT_SOLREF
+                model.geom_solimp[gid] = CONTACT_SOLIMP
+        eq = model.equality("grasp_peg").id
+        model.eq_solref[eq] = GRASP_SOLREF
+        model.eq_solimp[eq] = GRASP_SOLIMP
         return {"hole_offset_xy": [float(off[0]), float(off[1])], "hole_yaw": yaw}
 
     def metrics(self, model: mujoco.MjModel, data: mujoco.MjData) -> dict[str, float]:

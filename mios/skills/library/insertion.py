@@ -2,16 +2,27 @@
 
 1. approach: p2p motion (Ẋ_d, Ẍ_d) to the Approach pose;
 2. contact: move from Approach toward Container at ``v_contact_mps`` until the force along the
-   insertion direction exceeds ``f_contact_N`` (or the Container pose is reached);
-3. insert: a p2p motion (``dX_insert``) drives the set-point — lateral position, orientation and
-   depth — to the Container pose corrected by ``dX_offset`` (table 4.6 ΔX), with the insertion
-   stiffness ``K_insert`` (soft along the hole so the set-point cannot pin the peg at the rim), a
-   constant push ``f_push_N`` along the insertion direction and a Lissajous wrench wiggle
-   a sin(2π f t + φ) (``wiggle_a``, ``wiggle_f_Hz``, ``wiggle_phase_rad``, base frame).
+   insertion direction u exceeds ``f_contact_N`` (or the Container pose is reached);
+3. insert, five policies in parallel:
+   - :class:`AxialFollow` — the set-point along u leads the measured end effector by
+     ``insert_lead_m`` (advancing at most at ``dX_insert[0]``) down to the Container pose corrected by
+     ``dX_offset`` (table 4.6 ΔX), while its lateral position and orientation move to that goal. A
+     set-point held at the contact height would balance the push after a few millimetres; one that
+     jumps to the bottom would press the peg onto the rim with K·depth. Following keeps the axial
+     force at K_z·lead + f_push wherever the peg is;
+   - :class:`SpiralSearch` — an Archimedean spiral (``search_pitch_m``, out to ``search_radius_m``
+     and back, at ``search_speed_mps``) on the lateral set-point finds a hole that is not where it
+     was taught; once the peg has dropped ``search_depth_m`` along u it stops and re-centres the
+     set-point on the measured end effector, so the walls, not the stiffness, guide the peg;
+   - the insertion stiffness ``K_insert`` (soft along the hole), a constant push ``f_push_N``
+     along u and a Lissajous wrench wiggle a sin(2π f t + φ) (``wiggle_a``, ``wiggle_f_Hz``,
+     ``wiggle_phase_rad``, base frame) against jamming.
 
 The grasped peg is the Insertable: with ``grasp_required`` = 1 the gripper must hold it at the
-start (precondition) and must not lose it (error condition, object_lost). Success: the EE is
-inside U(Container): laterally within ``tol_lateral_m`` and along the hole within ``tol_depth_m``.
+start (precondition) and must not lose it (error condition, object_lost). Success: the EE is inside
+U(Container): along the hole within ``tol_depth_m`` of the bottom (a peg that misses the hole rests
+on the rim, a hole depth away) and laterally within ``tol_lateral_m`` (which must cover the
+uncertainty of where the hole really is).
 """
 
 from __future__ import annotations
@@ -20,8 +31,10 @@ import math
 
 import numpy as np
 
-from mios.core.percept import Percept
+from mios.control.command import Command
+from mios.core.percept import Percept, Vec
 from mios.errors import ValidationError
+from mios.skills import policy as ch
 from mios.skills.conditions import Condition, Grasped, ObjectLost, PoseReached
 from mios.skills.geometry import matrix_from_rotvec
 from mios.skills.library.common import motion_specs
@@ -31,17 +44,21 @@ from mios.skills.primitive import ManipulationGraph, Primitive
 from mios.skills.skill import COMMON_PARAMETERS, Skill, SkillSpec
 
 INSERTION_SPECS = (
+    ParamSpec("f_max_N", 40.0, 0.0, 150.0, "N", description="maximum external force ‖f_ext‖"),
     ParamSpec("v_contact_mps", 0.02, 0.001, 0.2, "m/s", learnable=True, description="contact approach speed"),
     ParamSpec("f_contact_N", 3.0, 0.5, 30.0, "N", description="contact threshold"),
     ParamSpec(
         "dX_insert",
-        (0.02, 0.2),
+        (0.05, 0.2),
         (0.001, 0.001),
         (0.5, 1.0),
         "m/s, rad/s",
         learnable=True,
         size=2,
-        description="speed of the insertion set-point motion",
+        description="max speed of the insertion set-point (along the hole; lateral/rotational correction)",
+    ),
+    ParamSpec(
+        "insert_lead_m", 0.004, 0.0, 0.02, "m", learnable=True, description="axial set-point lead over the EE"
     ),
     ParamSpec("f_push_N", 3.0, 0.0, 20.0, "N", learnable=True, description="push force along the hole"),
     ParamSpec(
@@ -74,6 +91,18 @@ INSERTION_SPECS = (
         description="Lissajous wrench phases φ",
     ),
     ParamSpec(
+        "search_pitch_m", 0.002, 0.0002, 0.01, "m", learnable=True, description="spiral search: arm spacing"
+    ),
+    ParamSpec(
+        "search_radius_m", 0.004, 0.0, 0.02, "m", learnable=True, description="spiral search: max radius"
+    ),
+    ParamSpec(
+        "search_speed_mps", 0.01, 0.0005, 0.1, "m/s", learnable=True, description="spiral search: path speed"
+    ),
+    ParamSpec(
+        "search_depth_m", 0.001, 0.0001, 0.01, "m", description="drop along the hole that ends the search"
+    ),
+    ParamSpec(
         "dX_offset",
         0.0,
         (-0.01, -0.01, -0.01, -0.0175, -0.0175, -0.0175),
@@ -93,10 +122,126 @@ INSERTION_SPECS = (
         size=6,
         description="stiffness while inserting (base frame axes)",
     ),
-    ParamSpec("tol_lateral_m", 0.002, 1e-4, 0.02, "m", description="lateral success tolerance"),
-    ParamSpec("tol_depth_m", 0.002, 1e-4, 0.02, "m", description="depth success tolerance"),
+    ParamSpec("tol_lateral_m", 0.005, 1e-4, 0.02, "m", description="lateral success tolerance"),
+    ParamSpec("tol_depth_m", 0.001, 1e-4, 0.02, "m", description="depth success tolerance"),
     ParamSpec("grasp_required", 1.0, 0.0, 1.0, "", description="1: the peg must stay grasped"),
 )
+
+
+def _dot(T: Vec, u: tuple[float, float, float]) -> float:
+    """Position of the pose T (4,4) along the unit vector u (m)."""
+    return float(T[0, 3]) * u[0] + float(T[1, 3]) * u[1] + float(T[2, 3]) * u[2]
+
+
+class AxialFollow(ch.Policy):
+    """Set-point along ``axis`` (unit, base frame) ``lead_m`` ahead of the EE, never past ``goal``.
+
+    The axial set-point only advances (at most ``v_axial_mps``); its lateral position and
+    orientation move to ``goal``'s with a p2p motion (``v_max``/``a_max``/``j_max``).
+    """
+
+    def __init__(
+        self, goal: Vec, axis: Vec, lead_m: float, v_axial_mps: float, v_max: Vec, a_max: Vec, j_max: Vec
+    ) -> None:
+        super().__init__("axial_follow")
+        self.claims = {ch.POSE: ch.ALL_AXES}
+        self.goal = np.array(goal, dtype=np.float64)  # (4,4)
+        self.u = (float(axis[0]), float(axis[1]), float(axis[2]))
+        self.lead_m = float(lead_m)
+        self.v_axial_mps = float(v_axial_mps)
+        self._lateral_goal = np.eye(4)  # (4,4) goal moved back along u to the start depth
+        self._lateral = CartesianMotion(lambda p: self._lateral_goal, v_max, a_max, j_max, name="lateral")
+        self.remaining_m = 0.0  # set-point distance to the goal along u
+        self._t_prev = 0.0
+
+    def _remaining(self, T: Vec) -> float:
+        return _dot(self.goal, self.u) - _dot(T, self.u)
+
+    def initialize(self, p: Percept, t: float) -> None:
+        super().initialize(p, t)
+        r = self._remaining(p.O_T_EE)
+        self._lateral_goal[...] = self.goal
+        self._lateral_goal[:3, 3] -= r * np.asarray(self.u)
+        self._lateral.initialize(p, t)
+        self.remaining_m = max(0.0, r - self.lead_m)
+        self._t_prev = t
+
+    def step(self, p: Percept, t: float, c: Command) -> None:
+        dt, self._t_prev = t - self._t_prev, t
+        self._lateral.step(p, t, c)
+        target = max(0.0, min(self.remaining_m, self._remaining(p.O_T_EE) - self.lead_m))
+        self.remaining_m = max(target, self.remaining_m - self.v_axial_mps * max(dt, 0.0))
+        shift = self._remaining(c.O_T_EE_d) - self.remaining_m  # move the set-point along u by this
+        u, T = self.u, c.O_T_EE_d
+        T[0, 3] += shift * u[0]
+        T[1, 3] += shift * u[1]
+        T[2, 3] += shift * u[2]
+
+    def done(self, p: Percept, t: float) -> bool:
+        return self.remaining_m <= 0.0 and self._lateral.done(p, t)
+
+
+class SpiralSearch(ch.Policy):
+    """Archimedean spiral offset on the set-point in the plane ⊥ ``axis`` until the peg drops.
+
+    r(τ) = √(pitch·v·τ/π), θ = 2π r / pitch (path speed ≈ v), out to ``radius_m`` and back again.
+    When the EE has moved ``found_depth_m`` along ``axis`` since the start, the offset freezes where
+    it puts the lateral set-point onto the measured EE (``found`` = True).
+    """
+
+    def __init__(self, axis: Vec, pitch_m: float, radius_m: float, speed_mps: float, found_depth_m: float):
+        super().__init__("spiral_search")
+        self.claims = {ch.POSE_OFFSET: (0, 1, 2)}
+        a = np.asarray(axis, dtype=np.float64)
+        e1 = np.cross(a, (1.0, 0.0, 0.0) if abs(a[0]) < 0.9 else (0.0, 1.0, 0.0))
+        e1 /= np.linalg.norm(e1)
+        e2 = np.cross(a, e1)
+        self.u = (float(a[0]), float(a[1]), float(a[2]))
+        self.e1 = (float(e1[0]), float(e1[1]), float(e1[2]))
+        self.e2 = (float(e2[0]), float(e2[1]), float(e2[2]))
+        self.pitch_m, self.radius_m, self.speed_mps = float(pitch_m), float(radius_m), float(speed_mps)
+        self.found_depth_m = float(found_depth_m)
+        self.t_half_s = math.pi * self.radius_m**2 / (self.pitch_m * self.speed_mps)
+        self.found = False
+        self.offset_m = [0.0, 0.0, 0.0]  # (3,) base frame
+        self._s0 = 0.0
+        self._t_prev = 0.0
+
+    def initialize(self, p: Percept, t: float) -> None:
+        super().initialize(p, t)
+        self._s0 = _dot(p.O_T_EE, self.u)
+        self.found = False
+        self.offset_m = [0.0, 0.0, 0.0]
+        self._t_prev = t
+
+    def _radius_angle(self, tau: float) -> tuple[float, float]:
+        if self.t_half_s <= 0.0:
+            return 0.0, 0.0
+        k, rem = divmod(tau, self.t_half_s)
+        tau_eff = rem if int(k) % 2 == 0 else self.t_half_s - rem
+        r = math.sqrt(self.pitch_m * self.speed_mps * tau_eff / math.pi)
+        return r, 2.0 * math.pi * r / self.pitch_m
+
+    def step(self, p: Percept, t: float, c: Command) -> None:
+        T, off = c.O_T_EE_d, self.offset_m
+        dt, self._t_prev = t - self._t_prev, t
+        if not self.found and _dot(p.O_T_EE, self.u) - self._s0 >= self.found_depth_m:
+            self.found = True
+            d = [float(p.O_T_EE[i, 3]) - float(T[i, 3]) for i in range(3)]
+            along = d[0] * self.u[0] + d[1] * self.u[1] + d[2] * self.u[2]
+            self.offset_m = off = [d[i] - along * self.u[i] for i in range(3)]
+        elif not self.found:
+            r, th = self._radius_angle(t - self.t_start_s)
+            a, b = r * math.cos(th), r * math.sin(th)
+            e1, e2 = self.e1, self.e2
+            new = [a * e1[i] + b * e2[i] for i in range(3)]
+            if dt > 0.0:
+                for i in range(3):
+                    c.O_dP_EE_d[i] += (new[i] - off[i]) / dt
+            self.offset_m = off = new
+        T[0, 3] += off[0]
+        T[1, 3] += off[1]
+        T[2, 3] += off[2]
 
 
 class Insertion(Skill):
@@ -104,10 +249,10 @@ class Insertion(Skill):
         name="insertion",
         roles=("Container", "Approach"),
         parameters=merge_specs(COMMON_PARAMETERS, motion_specs(), INSERTION_SPECS),
-        description="approach, contact, insert with push force and Lissajous wiggle",
+        description="approach, contact, insert with push force, spiral search and Lissajous wiggle",
         aliases=("Insertion",),
     )
-    settle_s = math.inf  # keep wiggling at the goal until success or t_max
+    settle_s = math.inf  # keep pushing and wiggling at the goal until success or t_max
 
     def _validate(self) -> None:
         if self.params.scalar("grasp_required") not in (0.0, 1.0):
@@ -143,18 +288,32 @@ class Insertion(Skill):
             name="contact",
         )
         dX = prm.vector("dX_insert")
-        insert_motion = CartesianMotion(
-            self.O_T_goal, dX, prm.vector("ddX_d"), prm.vector("dddX_d"), name="insert_motion"
+        follow = AxialFollow(
+            self.O_T_goal,
+            self.u_insert,
+            prm.scalar("insert_lead_m"),
+            float(dX[0]),
+            dX,
+            prm.vector("ddX_d"),
+            prm.vector("dddX_d"),
+        )
+        self.search = SpiralSearch(
+            self.u_insert,
+            prm.scalar("search_pitch_m"),
+            prm.scalar("search_radius_m"),
+            prm.scalar("search_speed_mps"),
+            prm.scalar("search_depth_m"),
         )
         push = ConstantWrench((*(self.u_insert * prm.scalar("f_push_N")), 0.0, 0.0, 0.0), name="push")
         wiggle = LissajousWrench(
             prm.vector("wiggle_a"), prm.vector("wiggle_f_Hz"), prm.vector("wiggle_phase_rad"), name="wiggle"
         )
+        insert = [follow, self.search, Stiffness(prm.vector("K_insert")), push, wiggle]
         return ManipulationGraph(
             [
                 Primitive("approach", [approach]),
                 Primitive("contact", [self.contact]),
-                Primitive("insert", [insert_motion, Stiffness(prm.vector("K_insert")), push, wiggle]),
+                Primitive("insert", insert),
             ]
         )
 
