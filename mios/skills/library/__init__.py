@@ -2,12 +2,13 @@
 
 from __future__ import annotations
 
+from mios.skills.library.extraction import Extraction
 from mios.skills.library.insertion import Insertion
 from mios.skills.library.joint_move import JointMove
 from mios.skills.library.move import Move
 from mios.skills.library.move_to_contact import MoveToContact
 from mios.skills.skill import Skill
 
-LIBRARY: tuple[type[Skill], ...] = (Move, JointMove, MoveToContact, Insertion)
+LIBRARY: tuple[type[Skill], ...] = (Move, JointMove, MoveToContact, Insertion, Extraction)
 
-__all__ = ["LIBRARY", "Insertion", "JointMove", "Move", "MoveToContact"]
+__all__ = ["LIBRARY", "Extraction", "Insertion", "JointMove", "Move", "MoveToContact"]
