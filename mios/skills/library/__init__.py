@@ -3,12 +3,37 @@
 from __future__ import annotations
 
 from mios.skills.library.extraction import Extraction
+from mios.skills.library.grab import Grab
 from mios.skills.library.insertion import Insertion
 from mios.skills.library.joint_move import JointMove
 from mios.skills.library.move import Move
 from mios.skills.library.move_to_contact import MoveToContact
+from mios.skills.library.place import Place
+from mios.skills.library.press import Press
+from mios.skills.library.turn import Turn
 from mios.skills.skill import Skill
 
-LIBRARY: tuple[type[Skill], ...] = (Move, JointMove, MoveToContact, Insertion, Extraction)
+LIBRARY: tuple[type[Skill], ...] = (
+    Move,
+    JointMove,
+    MoveToContact,
+    Insertion,
+    Extraction,
+    Grab,
+    Place,
+    Turn,
+    Press,
+)
 
-__all__ = ["LIBRARY", "Extraction", "Insertion", "JointMove", "Move", "MoveToContact"]
+__all__ = [
+    "LIBRARY",
+    "Extraction",
+    "Grab",
+    "Insertion",
+    "JointMove",
+    "Move",
+    "MoveToContact",
+    "Place",
+    "Press",
+    "Turn",
+]
