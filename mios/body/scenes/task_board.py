@@ -70,13 +70,15 @@ FACE_WALL = 0.012
 LOCK_APPROACH_M = 0.010
 STORAGE_DEPTH = 0.012
 STORAGE_WALL = 0.006
+STORAGE_SOLREF = (0.01, 1.0)  # a wooden block: a little softer than the metal lock
 # button geometry
 CAP_HALF = (0.008, 0.008, 0.004)
 CAP_TOP_Z = 0.016
 INDICATOR_GAP = 0.0002
 ENV_LOW_Z = 0.0005  # moving parts float this far above the board (no contact with it)
 CONTACT_SOLREF = (0.004, 1.0)  # stiffer than MuJoCo's default: millimetre clearances matter here
-WELD_SOLREF = (0.004, 1.0)  # the grasp holds the key firmly (a 30 N grasp on a flat bow)
+WELD_SOLREF = (0.004, 1.0)  # the grasp holds the key firmly (a 30 N grasp on a flat bow) ...
+WELD_SOLIMP = (0.999, 0.9999, 0.001, 0.5, 2.0)  # ... also for a light key: a near-hard constraint
 FRICTION_GEOMS = ("key_", "storage_", "face_", "cyl_", "board_plate")
 
 
@@ -89,6 +91,7 @@ def add_slot_walls(
     wall: float,
     chamfer: float,
     friction: float,
+    solref: tuple[float, float] = (0.004, 1.0),
 ) -> None:
     """Four wall boxes around a rectangular slot (half extents ``half``, base centre ``base``).
 
@@ -100,8 +103,12 @@ def add_slot_walls(
     top = z0 + height
     ch = min(chamfer, height / 2, wall / 2)
     # (radial direction angle, apothem, tangential half length)
-    sides = ((0.0, half[0], half[1] + wall), (math.pi, half[0], half[1] + wall))
-    sides += ((math.pi / 2, half[1], half[0] + wall), (-math.pi / 2, half[1], half[0] + wall))
+    sides = (
+        (0.0, half[0], half[1] + wall),
+        (math.pi, half[0], half[1] + wall),
+        (math.pi / 2, half[1], half[0] + wall),
+        (-math.pi / 2, half[1], half[0] + wall),
+    )
     for i, (th, a, t_half) in enumerate(sides):
         cs, sn = math.cos(th), math.sin(th)
         qz = quat_z(th)
@@ -139,7 +146,7 @@ def add_slot_walls(
                 friction,
             )
     for g in body.geoms[first:]:
-        g.solref = np.array(CONTACT_SOLREF)
+        g.solref = np.array(solref)
 
 
 class TaskBoardScene:
@@ -147,11 +154,12 @@ class TaskBoardScene:
     graspable = ("key",)
     params: ClassVar[dict[str, ParamSpec]] = {
         "lock_clearance": ParamSpec(0.0005, 0.0001, 0.002, "m", geometry=True, doc="per side, blade in lock"),
-        "storage_clearance": ParamSpec(0.001, 0.0003, 0.004, "m", geometry=True, doc="per side"),
+        "storage_clearance": ParamSpec(0.0015, 0.0003, 0.004, "m", geometry=True, doc="per side"),
+        "storage_chamfer": ParamSpec(0.0025, 0.0, 0.003, "m", geometry=True, doc="storage slot chamfer"),
         "chamfer": ParamSpec(0.0015, 0.0, 0.004, "m", geometry=True, doc="faceplate slot chamfer"),
         "friction": ParamSpec(0.3, 0.05, 1.0, "1", doc="key, lock and storage surfaces"),
-        "lock_friction": ParamSpec(0.02, 0.0, 0.5, "Nm", doc="cylinder's dry friction torque"),
-        "lock_spring": ParamSpec(0.02, 0.0, 0.5, "Nm/rad", doc="cylinder's return spring"),
+        "lock_friction": ParamSpec(0.01, 0.0, 0.5, "Nm", doc="cylinder's dry friction torque"),
+        "lock_spring": ParamSpec(0.1, 0.0, 0.5, "Nm/rad", doc="cylinder's return spring"),
         "button_stiffness": ParamSpec(800.0, 100.0, 5000.0, "N/m"),
         "button_preload": ParamSpec(1.5, 0.0, 10.0, "N", doc="spring force at rest"),
         "button_travel_max": ParamSpec(0.005, 0.002, 0.01, "m", geometry=True),
@@ -183,7 +191,15 @@ class TaskBoardScene:
         c = p["storage_clearance"]
         half = (BLADE[0] / 2 + c, BLADE[1] / 2 + c)
         add_slot_walls(
-            board, "storage", self._local(KEY_XY), half, STORAGE_DEPTH, STORAGE_WALL, 0.0, p["friction"]
+            board,
+            "storage",
+            self._local(KEY_XY),
+            half,
+            STORAGE_DEPTH,
+            STORAGE_WALL,
+            p["storage_chamfer"],
+            p["friction"],
+            solref=STORAGE_SOLREF,
         )
 
     def _build_lock(self, board: mujoco.MjsBody, p: dict[str, float]) -> None:
@@ -306,8 +322,9 @@ class TaskBoardScene:
             g.contype = ENV_CONTYPE
             g.conaffinity = ENV_CONAFFINITY
             g.solref = np.array(CONTACT_SOLREF)
-            g.solmix = 20.0  # the hard key dominates the contact with the soft finger pads
-            g.solimp = np.array([0.99, 0.999, 0.0005, 0.5, 2.0])
+            if name == "key_bow":  # the hard bow dominates the contact with the soft finger pads
+                g.solmix = 20.0
+                g.solimp = np.array([0.99, 0.999, 0.0005, 0.5, 2.0])
             g.rgba = np.array([0.75, 0.75, 0.8, 1.0])
 
     # --- taught objects and the initial state ----------------------------------------------------
@@ -355,7 +372,9 @@ class TaskBoardScene:
         k = p["button_stiffness"]
         model.jnt_stiffness[slide] = k
         model.qpos_spring[model.jnt_qposadr[slide]] = p["button_preload"] / k
-        model.eq_solref[model.equality("grasp_key").id] = WELD_SOLREF
+        weld = model.equality("grasp_key").id
+        model.eq_solref[weld] = WELD_SOLREF
+        model.eq_solimp[weld] = WELD_SOLIMP
         adr = model.jnt_qposadr[model.body_jntadr[key]]
         data.qpos[adr : adr + 3] = [KEY_XY[0] + off[0], KEY_XY[1] + off[1], BOARD_TOP_Z]
         data.qpos[adr + 3 : adr + 7] = quat_z(0.0)
