@@ -21,6 +21,7 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import logging
+import os
 import signal
 import sys
 from collections.abc import Callable
@@ -30,6 +31,10 @@ from mios.config import DaemonConfig
 from mios.errors import MiosError
 
 log = logging.getLogger("mios.daemon")
+# The GIL is handed between threads at most every switch interval (CPython default 5 ms): with the
+# 1 kHz loop thread and the interface thread in one process, a shorter interval lets each get the
+# GIL back within a fraction of a period (measured in scripts/bench_daemon.py).
+SWITCH_INTERVAL_S = float(os.environ.get("MIOS_SWITCH_INTERVAL_S", "0.0005"))
 
 
 class Daemon:
@@ -56,6 +61,7 @@ class Daemon:
         from mios.tasks import TaskEngine
 
         c = self.config
+        sys.setswitchinterval(SWITCH_INTERVAL_S)
         self.memory = open_memory(c.name, db=c.db, data_dir=c.data_dir)
         try:
             overrides = dict(c.sections.get("scene_parameters") or {}) or None
