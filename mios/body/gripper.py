@@ -81,21 +81,44 @@ class SimGripper:
             self._target = self._goal = half - 0.002
 
     def _place_in_hand(self, name: str) -> None:
-        """Put a free body at the TCP, its axis along the tool z axis (initial grasp of a scene)."""
-        mujoco.mj_kinematics(self.m, self.d)
-        bid = self.m.body(name).id
-        tcp = self.m.body("panda_hand_tcp").id
-        R = self.d.xmat[tcp].reshape(3, 3)
-        half_len = float(self.m.geom_size[self.m.body_geomadr[bid]][1])
-        from mios.body.scenes.insertion import GRIP_FROM_TOP_M
+        """Put a free body into the hand for a scene that starts with it grasped.
 
-        pos = self.d.xpos[tcp] + R[:, 2] * (half_len - GRIP_FROM_TOP_M)
-        adr = self.m.jnt_qposadr[self.m.body_jntadr[bid]]
-        self.d.qpos[adr : adr + 3] = pos
+        A scene marks where the hand holds an object with a site ``<name>_grip`` on the object's
+        body: the body is placed so that this site's frame coincides with the TCP frame. Without
+        such a site the body is a peg: its axis along the tool z axis, the TCP ``GRIP_FROM_TOP_M``
+        below its top face (the insertion scene).
+        """
+        m, d = self.m, self.d
+        mujoco.mj_kinematics(m, d)
+        bid = m.body(name).id
+        tcp = m.body("panda_hand_tcp").id
+        R_tcp = d.xmat[tcp].reshape(3, 3)
+        grip = self._grip_site(name)
+        if grip is None:
+            from mios.body.scenes.insertion import GRIP_FROM_TOP_M
+
+            half_len = float(m.geom_size[m.body_geomadr[bid]][1])
+            R = R_tcp
+            pos = d.xpos[tcp] + R[:, 2] * (half_len - GRIP_FROM_TOP_M)
+        else:
+            # body pose = TCP pose · (site pose in the body)⁻¹
+            flat = np.zeros(9)
+            mujoco.mju_quat2Mat(flat, m.site_quat[grip])
+            R = R_tcp @ flat.reshape(3, 3).T
+            pos = d.xpos[tcp] - R @ m.site_pos[grip]
+        adr = m.jnt_qposadr[m.body_jntadr[bid]]
+        d.qpos[adr : adr + 3] = pos
         quat = np.zeros(4)
-        mujoco.mju_mat2Quat(quat, R.ravel())
-        self.d.qpos[adr + 3 : adr + 7] = quat
-        mujoco.mj_kinematics(self.m, self.d)
+        mujoco.mju_mat2Quat(quat, np.ascontiguousarray(R).ravel())
+        d.qpos[adr + 3 : adr + 7] = quat
+        mujoco.mj_kinematics(m, d)
+
+    def _grip_site(self, name: str) -> int | None:
+        try:
+            sid = int(self.m.site(f"{name}_grip").id)
+        except KeyError:
+            return None
+        return sid if self.m.site_bodyid[sid] == self.m.body(name).id else None
 
     def _weld(self, name: str) -> None:
         """Hold ``name`` where it is relative to the hand."""

@@ -3,12 +3,18 @@
 from __future__ import annotations
 
 from mios.body.scenes.base import Scene
+from mios.body.scenes.cutting import CuttingScene
 from mios.body.scenes.insertion import InsertionScene
 from mios.body.scenes.table import TableScene
 from mios.body.scenes.task_board import TaskBoardScene
 from mios.errors import ValidationError
 
-SCENES: dict[str, type] = {"insertion": InsertionScene, "table": TableScene, "task_board": TaskBoardScene}
+SCENES: dict[str, type] = {
+    "insertion": InsertionScene,
+    "table": TableScene,
+    "task_board": TaskBoardScene,
+    "cutting": CuttingScene,
+}
 
 
 def make_scene(name: str) -> Scene:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from mios.skills.library.cut import Cut
 from mios.skills.library.extraction import Extraction
 from mios.skills.library.grab import Grab
 from mios.skills.library.insertion import Insertion
@@ -27,6 +28,7 @@ LIBRARY: tuple[type[Skill], ...] = (
 
 __all__ = [
     "LIBRARY",
+    "Cut",
     "Extraction",
     "Grab",
     "Insertion",
