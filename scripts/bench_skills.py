@@ -1,0 +1,259 @@
+"""Skill benchmark: the skill engine's per-cycle cost in the real loop, and each library skill's
+success rate and execution time over seeded resets of its scene (like the thesis's table 4.2).
+
+1. Per-cycle cost (µs, median / p99) of a full core-loop step (percept → activity → safety →
+   controller → MuJoCo step) in free space: holding pose with no skill (the bare loop), and the
+   same with a running skill — ``move`` (a slow p2p motion) and the heaviest library primitive, the
+   ``insertion`` skill's insert phase (axial follow, spiral search, stiffness, push, wiggle), aimed
+   at a goal 20 cm away so it never touches anything. Overhead = skill median − bare median; the
+   skill's own ``cycle`` is also timed inside the loop.
+2. Success table: every available library skill in its scene over N seeded resets. Success counts
+   only when the skill says so *and* the scene's physics agrees (peg depth, key depth, lock angle,
+   button travel, …). Times are sim-time execution times of the successful runs.
+   - ``insertion`` / ``extraction``: scene ``insertion`` (random ±2 mm hole offsets), N = ``--n``;
+     extraction runs after each successful insertion;
+   - ``move`` / ``move_to_contact``: scene ``insertion`` (to ``hole_approach`` / onto the hole),
+     ``--n-other`` resets;
+   - ``grab`` → ``insertion`` → ``turn`` ±π/2 → ``extraction`` → ``place`` → ``press``: the
+     human-study task on scene ``task_board`` (``--n-other`` resets), if those skills are registered;
+     a step is tried only if the steps before it succeeded in that reset;
+   - other registered skills (``cut``, ``joint_move``): skipped with a note unless a scene provides
+     objects for their roles.
+
+    .venv/bin/python scripts/bench_skills.py [--n 50] [--n-other 10] [--cycles 3000]
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import time
+from collections import defaultdict
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from mios.body.mujoco_body import MujocoBody
+from mios.core.loop import CoreLoop
+from mios.core.skill_activity import SkillActivity
+from mios.skills.primitive import ManipulationGraph
+from mios.skills.registry import default_registry
+from mios.skills.result import SkillResult
+from mios.skills.skill import Skill
+
+REG = default_registry()
+Check = Callable[[dict[str, float]], bool]
+
+
+# ---- 1. per-cycle cost ---------------------------------------------------------------------------
+class TimedActivity(SkillActivity):
+    """SkillActivity that records the wall time of each skill cycle (ns)."""
+
+    def __init__(self, skill: Skill, out: list[int]) -> None:
+        super().__init__(skill)
+        self.out = out
+
+    def cycle(self, p: Any) -> Any:
+        t0 = time.perf_counter_ns()
+        c = super().cycle(p)
+        self.out.append(time.perf_counter_ns() - t0)
+        return c
+
+
+class FreeSpaceInsert(REG.get("insertion")):  # type: ignore[misc, valid-type]
+    """The insertion skill reduced to its insert primitive (for timing in free space)."""
+
+    def graph(self, p: Any) -> ManipulationGraph:
+        return ManipulationGraph([super().graph(p).nodes["insert"]])
+
+
+def time_steps(loop: CoreLoop, n: int) -> np.ndarray:
+    out = np.empty(n)
+    clock = time.perf_counter_ns
+    for k in range(n):
+        t0 = clock()
+        loop.step()
+        out[k] = clock() - t0
+    return out / 1e3
+
+
+def cycle_cost(n: int) -> None:
+    loop = CoreLoop(MujocoBody("insertion"))
+    T0 = loop.percept.O_T_EE.copy()
+    far = T0.copy()
+    far[1, 3] += 0.2
+    move_goal = T0.copy()
+    move_goal[0, 3] += 0.05
+    time_steps(loop, 500)  # warm-up
+    rows: list[tuple[str, np.ndarray, np.ndarray | None]] = [
+        ("bare loop, holding pose", time_steps(loop, n), None)
+    ]
+    skills = [
+        (
+            "move (p2p at 1 cm/s)",
+            REG.create("move", {"Goal": move_goal}, {"dX_d": [0.01, 0.1], "t_max_s": 600.0}),
+        ),
+        ("insertion, insert phase", FreeSpaceInsert({"Container": far, "Approach": T0}, {"t_max_s": 600.0})),
+    ]
+    for label, skill in skills:
+        loop.body.reset(seed=0)
+        loop.restart()
+        inner: list[int] = []
+        loop.start_activity(TimedActivity(skill, inner))
+        steps = time_steps(loop, n)
+        if skill.finished:
+            raise SystemExit(f"benchmark skill {label} ended early: {skill.result}")
+        rows.append((label, steps, np.array(inner[-n:]) / 1e3))
+        loop.body.reset(seed=0)
+        loop.restart()
+    rows.append(("bare loop, holding pose (again)", time_steps(loop, n), None))
+    bare = float(np.median(np.concatenate([rows[0][1], rows[-1][1]])))
+    print(f"Per-cycle cost, {n} cycles each (µs)")
+    print(
+        f"{'':34s} {'step med':>9s} {'step p99':>9s} {'overhead':>9s} {'cycle med':>10s} {'cycle p99':>10s}"
+    )
+    for label, steps, inner_us in rows:
+        med, p99 = np.median(steps), np.percentile(steps, 99)
+        extra = f"{med - bare:9.1f}" if inner_us is not None else f"{'':9s}"
+        cyc = (
+            f"{np.median(inner_us):10.1f} {np.percentile(inner_us, 99):10.1f}" if inner_us is not None else ""
+        )
+        print(f"{label:34s} {med:9.1f} {p99:9.1f} {extra} {cyc}")
+    print()
+
+
+# ---- 2. success table ----------------------------------------------------------------------------
+class Stats:
+    def __init__(self) -> None:
+        self.rows: dict[tuple[str, str], list[tuple[bool, float, float]]] = defaultdict(list)
+        self.notes: list[str] = []
+
+    def add(self, skill: str, scene: str, res: SkillResult | None, physical: bool) -> bool:
+        ok = res is not None and res.success and physical
+        t = res.duration_s if res is not None else math.nan
+        f = res.cost.get("contact_force_max", math.nan) if res is not None else math.nan
+        self.rows[(skill, scene)].append((ok, t, f))
+        return ok
+
+    def print(self) -> None:
+        head = ("skill", "scene", "N", "success", "time (s)", "max |f_ext| (N)")
+        print(f"{head[0]:16s} {head[1]:11s} {head[2]:>4s} {head[3]:>8s} {head[4]:>15s} {head[5]:>16s}")
+        for (skill, scene), runs in self.rows.items():
+            good = [(t, f) for ok, t, f in runs if ok]
+            rate = 100.0 * len(good) / len(runs)
+            if good:
+                ts = np.array([t for t, _ in good])
+                fs = np.array([f for _, f in good])
+                tt, ff = f"{ts.mean():6.2f} ± {ts.std():5.2f}", f"{fs.mean():6.1f} ± {fs.std():4.1f}"
+            else:
+                tt = ff = "-"
+            print(f"{skill:16s} {scene:11s} {len(runs):4d} {rate:7.0f}% {tt:>15s} {ff:>16s}")
+        for note in self.notes:
+            print(f"note: {note}")
+
+
+def execute(loop: CoreLoop, skill: Skill, limit_s: float = 60.0) -> SkillResult | None:
+    loop.start_activity(SkillActivity(skill))
+    for _ in range(round(limit_s / loop.body.dt_s)):
+        if skill.finished:
+            break
+        loop.step()
+    loop.step()
+    if loop.fault is not None:
+        loop.clear_error()
+    return skill.result
+
+
+def insertion_scene(stats: Stats, n: int, n_other: int) -> None:
+    loop = CoreLoop(MujocoBody("insertion"))
+    for seed in range(n):
+        o = loop.body.reset(seed=seed)["objects"]
+        loop.restart()
+        res = execute(loop, REG.create("insertion", {"Container": o["hole"], "Approach": o["hole_approach"]}))
+        m = loop.body.scene_metrics()
+        if stats.add("insertion", "insertion", res, m["peg_depth"] >= m["hole_depth"] - 0.0015):
+            res = execute(loop, REG.create("extraction", {"Approach": o["hole_approach"]}))
+            stats.add("extraction", "insertion", res, loop.body.scene_metrics()["peg_depth"] < 0.0)
+    for seed in range(n_other):
+        o = loop.body.reset(seed=seed)["objects"]
+        loop.restart()
+        goal = np.array(o["hole_approach"]["O_T_OB"]).reshape(4, 4).T
+        res = execute(loop, REG.create("move", {"Goal": o["hole_approach"]}))
+        stats.add(
+            "move", "insertion", res, float(np.linalg.norm(loop.percept.O_T_EE[:3, 3] - goal[:3, 3])) < 0.005
+        )
+        res = execute(loop, REG.create("move_to_contact", {"Goal": o["hole"]}))
+        touching = (
+            float(np.linalg.norm(loop.percept.O_F_ext[:3])) > 1.0
+            or loop.body.scene_metrics()["peg_depth"] > 0
+        )
+        stats.add("move_to_contact", "insertion", res, touching)
+
+
+# the human-study task (INTERFACES.md): (label, skill, roles → scene object, parameters, physical check)
+BOARD_TASK: tuple[tuple[str, str, dict[str, str], dict[str, Any], Check], ...] = (
+    ("grab", "grab", {"Object": "key"}, {}, lambda m: m["key_grasped"] == 1.0),
+    (
+        "insertion",
+        "insertion",
+        {"Container": "lock", "Approach": "lock_approach"},
+        {},
+        lambda m: m["key_depth"] >= m["key_full_depth"] - 0.0015,
+    ),
+    ("turn +π/2", "turn", {}, {"angle": math.pi / 2}, lambda m: abs(m["lock_angle"]) > math.radians(80)),
+    ("turn −π/2", "turn", {}, {"angle": -math.pi / 2}, lambda m: abs(m["lock_angle"]) < math.radians(10)),
+    ("extraction", "extraction", {"Approach": "lock_approach"}, {}, lambda m: m["key_depth"] <= 0.0),
+    ("place", "place", {"Goal": "key_storage"}, {}, lambda m: m["key_in_storage"] == 1.0),
+    ("press", "press", {"Button": "button"}, {}, lambda m: m["button_pressed"] == 1.0),
+)
+
+
+def task_board_scene(stats: Stats, n: int) -> None:
+    missing = sorted({s for _, s, *_ in BOARD_TASK if s not in REG})
+    if missing:
+        stats.notes.append(f"task_board task skipped: skills {missing} are not registered")
+        return
+    loop = CoreLoop(MujocoBody("task_board"))
+    for seed in range(n):
+        objs = loop.body.reset(seed=seed)["objects"]
+        loop.restart()
+        for label, skill, roles, params, check in BOARD_TASK:
+            try:
+                sk = REG.create(skill, {r: objs[name] for r, name in roles.items()}, params)
+            except Exception as exc:  # a skill whose interface changed: report, don't crash the table
+                stats.notes.append(f"{label} on task_board: {type(exc).__name__}: {exc}")
+                return
+            if not stats.add(label, "task_board", execute(loop, sk), check(loop.body.scene_metrics())):
+                break
+
+
+def other_skills(stats: Stats) -> None:
+    covered = {"insertion", "extraction", "move", "move_to_contact"} | {s for _, s, *_ in BOARD_TASK}
+    for name in REG.names():
+        if name not in covered:
+            roles = REG.get(name).spec.roles
+            stats.notes.append(
+                f"{name} {list(roles)} skipped: no benchmark scene provides objects for its roles"
+            )
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--n", type=int, default=50, help="seeded resets for insertion/extraction")
+    ap.add_argument("--n-other", type=int, default=10, help="seeded resets for the other skills")
+    ap.add_argument("--cycles", type=int, default=3000, help="loop cycles per cost measurement")
+    args = ap.parse_args()
+    t0 = time.perf_counter()
+    cycle_cost(args.cycles)
+    stats = Stats()
+    insertion_scene(stats, args.n, args.n_other)
+    task_board_scene(stats, args.n_other)
+    other_skills(stats)
+    print("Skills over seeded resets (time: sim seconds of the successful runs, mean ± sd)")
+    stats.print()
+    print(f"(wall time {time.perf_counter() - t0:.0f} s)")
+
+
+if __name__ == "__main__":
+    main()
