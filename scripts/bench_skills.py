@@ -79,7 +79,8 @@ def time_steps(loop: CoreLoop, n: int) -> np.ndarray:
 
 
 def cycle_cost(n: int) -> None:
-    loop = CoreLoop(MujocoBody("insertion"))
+    body = MujocoBody("insertion")
+    loop = CoreLoop(body)
     T0 = loop.percept.O_T_EE.copy()
     far = T0.copy()
     far[1, 3] += 0.2
@@ -89,7 +90,7 @@ def cycle_cost(n: int) -> None:
     rows: list[tuple[str, np.ndarray, np.ndarray | None]] = [
         ("bare loop, holding pose", time_steps(loop, n), None)
     ]
-    skills = [
+    skills: list[tuple[str, Skill]] = [
         (
             "move (p2p at 1 cm/s)",
             REG.create("move", {"Goal": move_goal}, {"dX_d": [0.01, 0.1], "t_max_s": 600.0}),
@@ -97,7 +98,7 @@ def cycle_cost(n: int) -> None:
         ("insertion, insert phase", FreeSpaceInsert({"Container": far, "Approach": T0}, {"t_max_s": 600.0})),
     ]
     for label, skill in skills:
-        loop.body.reset(seed=0)
+        body.reset(seed=0)
         loop.restart()
         inner: list[int] = []
         loop.start_activity(TimedActivity(skill, inner))
@@ -105,7 +106,7 @@ def cycle_cost(n: int) -> None:
         if skill.finished:
             raise SystemExit(f"benchmark skill {label} ended early: {skill.result}")
         rows.append((label, steps, np.array(inner[-n:]) / 1e3))
-        loop.body.reset(seed=0)
+        body.reset(seed=0)
         loop.restart()
     rows.append(("bare loop, holding pose (again)", time_steps(loop, n), None))
     bare = float(np.median(np.concatenate([rows[0][1], rows[-1][1]])))
@@ -166,17 +167,18 @@ def execute(loop: CoreLoop, skill: Skill, limit_s: float = 60.0) -> SkillResult 
 
 
 def insertion_scene(stats: Stats, n: int, n_other: int) -> None:
-    loop = CoreLoop(MujocoBody("insertion"))
+    body = MujocoBody("insertion")
+    loop = CoreLoop(body)
     for seed in range(n):
-        o = loop.body.reset(seed=seed)["objects"]
+        o = body.reset(seed=seed)["objects"]
         loop.restart()
         res = execute(loop, REG.create("insertion", {"Container": o["hole"], "Approach": o["hole_approach"]}))
-        m = loop.body.scene_metrics()
+        m = body.scene_metrics()
         if stats.add("insertion", "insertion", res, m["peg_depth"] >= m["hole_depth"] - 0.0015):
             res = execute(loop, REG.create("extraction", {"Approach": o["hole_approach"]}))
-            stats.add("extraction", "insertion", res, loop.body.scene_metrics()["peg_depth"] < 0.0)
+            stats.add("extraction", "insertion", res, body.scene_metrics()["peg_depth"] < 0.0)
     for seed in range(n_other):
-        o = loop.body.reset(seed=seed)["objects"]
+        o = body.reset(seed=seed)["objects"]
         loop.restart()
         goal = np.array(o["hole_approach"]["O_T_OB"]).reshape(4, 4).T
         res = execute(loop, REG.create("move", {"Goal": o["hole_approach"]}))
@@ -185,8 +187,7 @@ def insertion_scene(stats: Stats, n: int, n_other: int) -> None:
         )
         res = execute(loop, REG.create("move_to_contact", {"Goal": o["hole"]}))
         touching = (
-            float(np.linalg.norm(loop.percept.O_F_ext[:3])) > 1.0
-            or loop.body.scene_metrics()["peg_depth"] > 0
+            float(np.linalg.norm(loop.percept.O_F_ext[:3])) > 1.0 or body.scene_metrics()["peg_depth"] > 0
         )
         stats.add("move_to_contact", "insertion", res, touching)
 
@@ -214,9 +215,10 @@ def task_board_scene(stats: Stats, n: int) -> None:
     if missing:
         stats.notes.append(f"task_board task skipped: skills {missing} are not registered")
         return
-    loop = CoreLoop(MujocoBody("task_board"))
+    body = MujocoBody("task_board")
+    loop = CoreLoop(body)
     for seed in range(n):
-        objs = loop.body.reset(seed=seed)["objects"]
+        objs = body.reset(seed=seed)["objects"]
         loop.restart()
         for label, skill, roles, params, check in BOARD_TASK:
             try:
@@ -224,7 +226,7 @@ def task_board_scene(stats: Stats, n: int) -> None:
             except Exception as exc:  # a skill whose interface changed: report, don't crash the table
                 stats.notes.append(f"{label} on task_board: {type(exc).__name__}: {exc}")
                 return
-            if not stats.add(label, "task_board", execute(loop, sk), check(loop.body.scene_metrics())):
+            if not stats.add(label, "task_board", execute(loop, sk), check(body.scene_metrics())):
                 break
 
 
