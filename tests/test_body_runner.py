@@ -156,3 +156,14 @@ def test_realtime_runner_paces_at_1kHz_and_fast_runner_runs_ahead_while_executin
 def test_runner_rejects_unknown_mode() -> None:
     with pytest.raises(ConfigError, match="mode"):
         LoopRunner(CoreLoop(MujocoBody("table")), "warp")
+
+
+def test_robot_time_is_monotonic_across_scene_resets() -> None:
+    loop = make_loop("insertion")
+    run(loop, 0.3)
+    t1 = loop.percept.time_s
+    loop.body.reset(seed=1, overrides={"clearance": 0.001})  # recompiles
+    loop.restart()
+    assert loop.percept.time_s >= t1
+    run(loop, 0.1)
+    assert loop.percept.time_s > t1 + 0.09

@@ -55,6 +55,7 @@ class MujocoBody:
         self._error: str | None = None
         self._brakes = False
         self.placement: dict[str, Any] = {}
+        self._time_offset = 0.0
         self.seed = seed
         self.reset(seed, overrides)
 
@@ -96,6 +97,8 @@ class MujocoBody:
             self._params = resolve_params(self.scene, {**overrides})
         if seed is not None:
             self.seed = int(seed)
+        # robot time stays monotonic across resets (INTERFACES.md: `time` is monotonic)
+        self._time_offset += float(self.data.time) if hasattr(self, "data") else 0.0
         key = tuple(self._params[k] for k, s in self.scene.params.items() if s.geometry)
         if key != self._geometry_key:
             self._compile()
@@ -141,7 +144,7 @@ class MujocoBody:
 
     def read(self, p: Percept) -> None:
         d = self.data
-        p.time_s = d.time
+        p.time_s = self._time_offset + d.time
         p.q[:] = d.qpos[self._qadr]
         p.dq[:] = d.qvel[self._dadr]
         p.tau_J[:] = self._tau_cmd
