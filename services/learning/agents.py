@@ -24,6 +24,9 @@ URLs: ``ws://HOST:PORT`` (also ``ws://HOST:PORT/`` and ``wss://``). Tokens: argu
 from __future__ import annotations
 
 import contextlib
+import itertools
+import json
+import os
 import time
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -31,8 +34,11 @@ from types import MappingProxyType
 from typing import Any
 from urllib.parse import urlparse
 
-from mios.errors import InterfaceError, LearningError, MiosError, ValidationError
-from mios.interface.client import RemoteError, RpcClient
+from websockets.exceptions import InvalidStatus, WebSocketException
+from websockets.sync.client import ClientConnection, connect
+
+from mios.errors import LearningError, MiosError, ValidationError
+from mios.interface.client import RemoteError
 
 # JSON-RPC codes: invalid params; the daemon's "method not found" for reset_scene on real robots
 _INVALID_PARAMS = -32602
@@ -103,35 +109,60 @@ class AgentClient:
         self.url = check_agent_url(url)
         self.token = token
         self.connect_timeout = connect_timeout
-        self._rpc: RpcClient | None = None
+        self._ws: ClientConnection | None = None
+        self._ids = itertools.count(1)
 
     # ---- connection ------------------------------------------------------------------------
-    def _client(self) -> RpcClient:
-        if self._rpc is None:
-            rpc = RpcClient(self.url, token=self.token, timeout=self.connect_timeout)
+    def _client(self) -> ClientConnection:
+        if self._ws is None:
+            token = self.token if self.token is not None else os.environ.get("MIOS_TOKEN") or None
+            headers = {"Authorization": f"Bearer {token}"} if token else None
             try:
-                rpc.open()
-            except InterfaceError as exc:
-                raise AgentFailure(str(exc), agent=self.url) from None
-            self._rpc = rpc
-        return self._rpc
+                ws = connect(
+                    self.url,
+                    additional_headers=headers,
+                    open_timeout=self.connect_timeout,
+                    close_timeout=0.5,  # a dead or stopped peer must not hold the worker
+                    max_size=64 << 20,
+                )
+                self._ws = ws.__enter__()
+            except InvalidStatus as exc:
+                raise AgentFailure(
+                    f"{self.url} refused the connection: HTTP {exc.response.status_code}", agent=self.url
+                ) from None
+            except (OSError, WebSocketException, TimeoutError) as exc:
+                raise AgentFailure(f"cannot connect to {self.url}: {exc}", agent=self.url) from None
+        return self._ws
 
     def close(self) -> None:
-        if self._rpc is not None:
+        if self._ws is not None:
             with contextlib.suppress(Exception):  # a dead peer may fail the close handshake
-                self._rpc.close()
-        self._rpc = None
+                self._ws.close()
+        self._ws = None
 
     def call(self, method: str, params: dict[str, Any] | None = None, timeout: float = 10.0) -> Any:
-        """One call; transport failures become ``AgentFailure`` (and drop the connection)."""
-        rpc = self._client()
+        """One JSON-RPC 2.0 call; transport failures become ``AgentFailure`` (and drop the connection),
+        error answers ``RemoteError``."""
+        ws = self._client()
+        rid = next(self._ids)
+        msg: dict[str, Any] = {"jsonrpc": "2.0", "id": rid, "method": method}
+        if params is not None:
+            msg["params"] = params
+        deadline = time.monotonic() + timeout
         try:
-            return rpc.call(method, params, timeout=timeout)
-        except RemoteError:
-            raise
-        except InterfaceError as exc:
+            ws.send(json.dumps(msg, allow_nan=False))
+            while True:
+                reply = json.loads(ws.recv(timeout=max(deadline - time.monotonic(), 0.001)))
+                if isinstance(reply, dict) and reply.get("id") == rid:
+                    break
+        except (WebSocketException, OSError, TimeoutError, ValueError) as exc:
             self.close()
-            raise AgentFailure(f"{self.url}: {exc}", agent=self.url) from None
+            what = f"no answer within {timeout:.1f} s" if isinstance(exc, TimeoutError) else str(exc)
+            raise AgentFailure(f"{self.url}: {method}: {what}", agent=self.url) from None
+        if "error" in reply:
+            err = reply["error"] if isinstance(reply["error"], dict) else {}
+            raise RemoteError(int(err.get("code", 0)), str(err.get("message")), err.get("data"))
+        return reply.get("result")
 
     # ---- queries ---------------------------------------------------------------------------
     def probe(self, timeout: float = 2.0) -> bool:
@@ -224,7 +255,7 @@ class AgentClient:
                 )
             step = min(left, 30.0)
             try:
-                result = self.call("wait_for_task", {"task_uuid": uuid, "timeout": step}, timeout=step + 5.0)
+                result = self.call("wait_for_task", {"task_uuid": uuid, "timeout": step}, timeout=step + 3.0)
             except RemoteError as exc:
                 raise AgentFailure(f"{self.url}: wait_for_task failed: {exc}", agent=self.url) from None
             if not isinstance(result, Mapping):

@@ -318,11 +318,13 @@ class Engine:
             except TrialRejected as exc:
                 self._results.put(("rejected", req, exc, slot))
             except AgentFailure as exc:
+                slot.healthy = False  # before the result: the engine must not count it as free
+                self._results.put(("failed", req, exc, slot))
                 self._mark_unhealthy(slot, str(exc))
-                self._results.put(("failed", req, exc, slot))
             except Exception as exc:  # anything else is this agent's problem too
-                self._mark_unhealthy(slot, f"{type(exc).__name__}: {exc}")
+                slot.healthy = False
                 self._results.put(("failed", req, exc, slot))
+                self._mark_unhealthy(slot, f"{type(exc).__name__}: {exc}")
             finally:
                 slot.busy = None
         slot.client.close()
