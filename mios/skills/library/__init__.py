@@ -24,6 +24,7 @@ LIBRARY: tuple[type[Skill], ...] = (
     Place,
     Turn,
     Press,
+    Cut,
 )
 
 __all__ = [
