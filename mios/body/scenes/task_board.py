@@ -78,6 +78,7 @@ INDICATOR_GAP = 0.0002
 ENV_LOW_Z = 0.0005  # moving parts float this far above the board (no contact with it)
 CONTACT_SOLREF = (0.004, 1.0)  # stiffer than MuJoCo's default: millimetre clearances matter here
 WELD_SOLREF = (0.004, 1.0)  # the grasp holds the key firmly (a 30 N grasp on a flat bow) ...
+KEY_SOLIMP = (0.99, 0.999, 0.0005, 0.5, 2.0)
 WELD_SOLIMP = (0.999, 0.9999, 0.001, 0.5, 2.0)  # ... also for a light key: a near-hard constraint
 FRICTION_GEOMS = ("key_", "storage_", "face_", "cyl_", "board_plate")
 
@@ -322,9 +323,11 @@ class TaskBoardScene:
             g.contype = ENV_CONTYPE
             g.conaffinity = ENV_CONAFFINITY
             g.solref = np.array(CONTACT_SOLREF)
-            if name == "key_bow":  # the hard bow dominates the contact with the soft finger pads
-                g.solmix = 20.0
-                g.solimp = np.array([0.99, 0.999, 0.0005, 0.5, 2.0])
+            # a light key welded to the heavy arm: MuJoCo's default impedance would let its
+            # contacts yield by millimetres (the blade would turn through the faceplate's walls);
+            # a near-hard impedance, dominating the mix (also with the soft finger pads), does not
+            g.solmix = 20.0
+            g.solimp = np.array(KEY_SOLIMP)
             g.rgba = np.array([0.75, 0.75, 0.8, 1.0])
 
     # --- taught objects and the initial state ----------------------------------------------------
@@ -401,7 +404,7 @@ class TaskBoardScene:
         press = model.jnt_range[slide][0]  # −travel_max
         eq = model.equality("grasp_key").id
         return {
-            "key_depth": float(face_top - tip[2]) if in_lock else 0.0,
+            "key_depth": max(0.0, float(face_top - tip[2])) if in_lock else 0.0,
             "key_full_depth": float(face_top - BOARD_TOP_Z - CYL_FLOOR_Z),
             "key_lateral_error": float(np.linalg.norm(tip[:2] - lock_xy)),
             "key_tilt": float(math.acos(max(-1.0, min(1.0, R[2, 2])))),
