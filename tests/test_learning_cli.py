@@ -51,7 +51,7 @@ def test_learner_killed_mid_run_resumes_to_exactly_n_trials(fleet: Fleet, tmp_pa
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT,
     )  # fmt: skip
     assert proc.stdout is not None
-    seen = []
+    seen: list[str] = []
     deadline = time.monotonic() + 90
     while len(seen) < 5 and time.monotonic() < deadline:
         line = proc.stdout.readline()
