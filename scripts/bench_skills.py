@@ -17,8 +17,9 @@ success rate and execution time over seeded resets of its scene (like the thesis
    - ``grab`` → ``insertion`` → ``turn`` ±π/2 → ``extraction`` → ``place`` → ``press``: the
      human-study task on scene ``task_board`` (``--n-other`` resets), if those skills are registered;
      a step is tried only if the steps before it succeeded in that reset;
-   - other registered skills (``cut``, ``joint_move``): skipped with a note unless a scene provides
-     objects for their roles.
+   - ``cut``: scene ``cutting`` (objects ``cut_approach`` … ``cut_retract``), ``--n-other`` resets;
+     physics check: the knife is still in the hand (the cut path itself is the skill's verdict);
+   - other registered skills (``joint_move``): skipped with a note.
 
     .venv/bin/python scripts/bench_skills.py [--n 50] [--n-other 10] [--cycles 3000]
 """
@@ -230,8 +231,22 @@ def task_board_scene(stats: Stats, n: int) -> None:
                 break
 
 
+def cutting_scene(stats: Stats, n: int) -> None:
+    if "cut" not in REG:
+        stats.notes.append("cut skipped: not registered")
+        return
+    body = MujocoBody("cutting")
+    loop = CoreLoop(body)
+    for seed in range(n):
+        objs = body.reset(seed=seed)["objects"]
+        loop.restart()
+        roles = {r: objs[f"cut_{r.lower()}"] for r in REG.get("cut").spec.roles}
+        res = execute(loop, REG.create("cut", roles))
+        stats.add("cut", "cutting", res, body.scene_metrics()["knife_grasped"] == 1.0)
+
+
 def other_skills(stats: Stats) -> None:
-    covered = {"insertion", "extraction", "move", "move_to_contact"} | {s for _, s, *_ in BOARD_TASK}
+    covered = {"insertion", "extraction", "move", "move_to_contact", "cut"} | {s for _, s, *_ in BOARD_TASK}
     for name in REG.names():
         if name not in covered:
             roles = REG.get(name).spec.roles
@@ -251,6 +266,7 @@ def main() -> None:
     stats = Stats()
     insertion_scene(stats, args.n, args.n_other)
     task_board_scene(stats, args.n_other)
+    cutting_scene(stats, args.n_other)
     other_skills(stats)
     print("Skills over seeded resets (time: sim seconds of the successful runs, mean ± sd)")
     stats.print()
