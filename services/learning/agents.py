@@ -166,10 +166,13 @@ class AgentClient:
 
     # ---- queries ---------------------------------------------------------------------------
     def probe(self, timeout: float = 2.0) -> bool:
+        """Whether the daemon answers (any answer, even an error object, means it is alive)."""
         try:
             self.call("get_state", timeout=timeout)
             return True
-        except (AgentFailure, RemoteError):
+        except RemoteError:
+            return True
+        except AgentFailure:
             self.close()
             return False
 
