@@ -148,7 +148,7 @@ def test_fleet_script_starts_prints_and_stops(tmp_path: Path) -> None:
         assert proc.stdout is not None
         line = proc.stdout.readline().strip()
         assert line == f"ws://127.0.0.1:{base},ws://127.0.0.1:{base + 10}", (
-            line if line else proc.stderr.read()
+            line if line else (proc.stderr.read() if proc.stderr else "")
         )
         from services.learning.agents import AgentClient
 
