@@ -12,6 +12,7 @@ from typing import Any
 import grpc
 import pytest
 from interface_service import RunningInterface
+from mongo_server import mongo_server, mongo_uri  # noqa: F401  (fixtures)
 
 from mios.interface.pb import learning_pb2, learning_pb2_grpc
 from services.learning.experiment import Experiment, RunOptions
@@ -104,3 +105,31 @@ def test_prior_auto_starts_from_the_most_similar_experiment(agents: list[str], t
     assert first["x"] == pytest.approx(mean)
     none = run(agents, store, "peg12b", 0.006, "none")
     assert none["prior"] is None
+
+
+def test_mongodb_store_resumes_a_stopped_experiment(agents: list[str], mongo_uri: str) -> None:  # noqa: F811
+    """The same experiment on MongoDB (real wire protocol): stopped after 5 trials, resumed to 12."""
+    import threading
+
+    stop = threading.Event()
+
+    def on_trial(doc: dict[str, Any], engine: Any) -> None:
+        if len(engine.finished) >= 5:
+            stop.set()
+
+    store = open_store(mongo_uri)
+    problem = parse_problem(toml(name="mongo"))
+    first = Experiment(problem, agents, store, RunOptions(prior="none"), on_trial=on_trial, stop=stop).run()
+    assert first["state"] == "interrupted" and 5 <= first["trials"] < 12
+    before = {t["id"]: t for t in store.trials("mongo:cmaes:0") if t["status"] == "done"}
+    store.close()
+    store = open_store(mongo_uri)
+    again = Experiment(problem, agents, store, RunOptions(prior="none"))
+    summary = again.run()
+    assert summary["state"] == "finished" and summary["trials"] == 12
+    trials = store.trials("mongo:cmaes:0")
+    assert [t["id"] for t in trials] == list(range(12))
+    for t in trials:
+        if t["id"] in before:
+            assert t["parameters"] == before[t["id"]]["parameters"] and t["cost"] == before[t["id"]]["cost"]
+    assert store.get("knowledge", "mongo:cmaes:0") is not None
