@@ -33,6 +33,11 @@ def _parser() -> argparse.ArgumentParser:
     s.add_argument("--token", help="shared token required on every connection (or env MIOS_TOKEN)")
     s.add_argument("--max-message-bytes", type=int)
     s.add_argument("--log-level", choices=LOG_LEVELS)
+    s.add_argument(
+        "--in-process",
+        action="store_true",
+        help="run the robot (loop, tasks, memory) in the interface's process instead of its own",
+    )
 
     c = sub.add_parser("call", help="one JSON-RPC call; prints the result as JSON")
     c.add_argument("method")
@@ -65,6 +70,7 @@ def _serve(args: argparse.Namespace) -> int:
         token=args.token,
         max_message_bytes=args.max_message_bytes,
         log_level=args.log_level,
+        loop_process=False if args.in_process else None,
     )
     try:
         from mios.daemon import serve  # the daemon core; imported only when serving

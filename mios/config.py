@@ -36,6 +36,7 @@ class DaemonConfig:
     token: str | None = None
     max_message_bytes: int = 1 << 20
     log_level: str = "info"
+    loop_process: bool = True  # the robot (loop, tasks, memory) in its own process (see mios.daemon)
     sections: Mapping[str, Any] = field(default_factory=lambda: MappingProxyType({}))
 
     def __post_init__(self) -> None:
@@ -100,6 +101,8 @@ def _check(c: DaemonConfig) -> None:
         raise _bad("token", "***", "a string of 8..512 characters without spaces")
     if not is_int(c.max_message_bytes) or not 1024 <= c.max_message_bytes <= 64 << 20:
         raise _bad("max_message_bytes", c.max_message_bytes, "an integer in 1024..67108864")
+    if not isinstance(c.loop_process, bool):
+        raise _bad("loop_process", c.loop_process, "true | false")
     if c.log_level not in LOG_LEVELS:
         raise _bad("log_level", c.log_level, " | ".join(LOG_LEVELS))
 

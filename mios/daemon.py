@@ -1,5 +1,7 @@
-"""The daemon (``mios serve``): one process per robot.
+"""The daemon (``mios serve``): one daemon per robot.
 
+Processes and threads: by default (``loop_process``) the robot — loop, task engine, memory —
+runs in its own process (:mod:`mios.daemon_parts.robot_process`) and this one serves the interface.
 Threads: the core loop (``mios-core-loop``, 1 kHz, owns the body; no I/O), the task engine
 (``mios-tasks``), memory's writer, telemetry's sender, the log writer, and the asyncio thread
 (uvloop if available) serving websocket + gRPC. They meet only through the runner's
@@ -48,6 +50,8 @@ class Daemon:
         self.runner: Any = None
         self.engine: Any = None
         self.service: Any = None
+        self.robot: Any = None  # RobotProcess when the robot runs in its own process
+        self._exit_status = 0
         self._loop: asyncio.AbstractEventLoop | None = None
 
     def build(self) -> None:
@@ -83,11 +87,19 @@ class Daemon:
         self._loop = asyncio.get_running_loop()
         self.stop_event = asyncio.Event()
         try:
-            self.build()
+            if self.config.loop_process:
+                from mios.daemon_parts.robot_process import RobotProcess
+
+                self.robot = RobotProcess(self.config, on_death=self._robot_died)
+                self.service = await self.robot.start()
+            else:
+                self.build()
             self.handle = await start_interface(self.service, self.config)
         except MiosError as err:
             log.error("daemon did not start: %s", err.message)
             print(f"error: {err.message}", file=sys.stderr, flush=True)
+            if self.robot is not None:
+                await self.robot.shutdown()
             self._teardown_core()
             return 1
         for sig in (signal.SIGINT, signal.SIGTERM):
@@ -110,8 +122,20 @@ class Daemon:
         if loop.is_running():
             loop.call_soon_threadsafe(ev.set)
 
+    def _robot_died(self) -> None:
+        self._exit_status = 1
+        self.request_stop()
+
     async def shutdown(self) -> int:
         log.info("shutting down")  # the signal handlers stay: a second SIGTERM changes nothing
+        if self.robot is not None:
+            with contextlib.suppress(Exception):  # stop the arm first: hold still, queue emptied
+                await asyncio.wait_for(self.service.stop_task(empty_queue=True), 5.0)
+            if self.handle is not None:
+                await asyncio.sleep(0.05)  # let waiters receive the final results
+                await self.handle.close()
+            status = await self.robot.shutdown()  # memory flushed and closed, loop stopped
+            return max(status, self._exit_status)
         if self.engine is not None:  # stop the arm first: hold still, queue emptied, results stored
             with contextlib.suppress(Exception):
                 await asyncio.wait_for(asyncio.wrap_future(self.engine.stop(empty_queue=True)), 5.0)

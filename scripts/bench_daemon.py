@@ -34,7 +34,7 @@ import numpy as np
 
 
 # --- the child: daemon + echo server ---------------------------------------------------------------
-async def _serve(data_dir: str) -> None:
+async def _serve(data_dir: str, in_process: bool) -> None:
     from websockets.asyncio.server import ServerConnection, serve
 
     from mios.config import DaemonConfig
@@ -44,7 +44,11 @@ async def _serve(data_dir: str) -> None:
         async for m in ws:
             await ws.send(m)
 
-    daemon = Daemon(DaemonConfig(name="bench", port_base=0, mode="realtime", data_dir=data_dir))
+    daemon = Daemon(
+        DaemonConfig(
+            name="bench", port_base=0, mode="realtime", data_dir=data_dir, loop_process=not in_process
+        )
+    )
     ready: asyncio.Future[str] = asyncio.get_running_loop().create_future()
     run = asyncio.create_task(daemon.run(on_ready=ready.set_result))
     await ready
@@ -59,15 +63,15 @@ async def _serve(data_dir: str) -> None:
         print(json.dumps(ports), flush=True)
         while True:
             cmd = (await loop.run_in_executor(None, sys.stdin.readline)).strip()
-            runner = daemon.runner
-            if cmd == "jitter_start":
-                runner.periods.clear()
-                runner.overruns = 0
-                runner.record_periods = True
-                print("{}", flush=True)
-            elif cmd == "jitter_stop":
-                runner.record_periods = False
-                print(json.dumps(runner.period_stats()), flush=True)
+            # the loop's statistics live with the loop: in this process or in the robot process
+            if cmd in ("jitter_start", "jitter_stop"):
+                record = cmd == "jitter_start"
+                svc = daemon.service
+                if in_process:
+                    reply = await svc.loop_statistics(record=record)
+                else:
+                    reply = await svc.call("loop_statistics", record=record)
+                print("{}" if record else json.dumps(reply["stats"]), flush=True)
             else:
                 break
     daemon.request_stop()
@@ -173,21 +177,11 @@ def bench_telemetry(ports: dict[str, int], seconds: float, subscribers: int = 4)
             "received": received, "lost": lost, "loss_pct": 100 * lost / max(1, received + lost)}  # fmt: skip
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser()
-    ap.add_argument("--n", type=int, default=2000)
-    ap.add_argument("--telemetry-s", type=float, default=3.0)
-    ap.add_argument("--idle-s", type=float, default=3.0)
-    ap.add_argument("--serve", help=argparse.SUPPRESS)
-    args = ap.parse_args()
-    if args.serve:
-        import uvloop
-
-        uvloop.run(_serve(args.serve))
-        return
+def run_one(args: argparse.Namespace, in_process: bool) -> dict[str, Any]:
     with tempfile.TemporaryDirectory(prefix="mios-bench-") as data:
-        proc = subprocess.Popen([sys.executable, __file__, "--serve", data], stdin=subprocess.PIPE,
-                                stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)  # fmt: skip
+        cmd = [sys.executable, __file__, "--serve", data] + (["--in-process"] if in_process else [])
+        proc = subprocess.Popen(cmd, stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                                stderr=subprocess.DEVNULL, text=True)  # fmt: skip
         if proc.stdin is None or proc.stdout is None:
             raise RuntimeError("no pipes to the daemon process")
         stdin, stdout = proc.stdin, proc.stdout
@@ -200,7 +194,6 @@ def main() -> None:
 
         try:
             ports = json.loads(stdout.readline())
-            print(f"daemon: realtime mode, uvloop, {os.cpu_count()} cpus (shared), n={args.n}")
             time.sleep(1.0)  # let the start-up settle
             ask("jitter_start")
             time.sleep(args.idle_s)
@@ -212,6 +205,12 @@ def main() -> None:
         finally:
             stdin.close()
             proc.wait(30)
+    return {"rpc": rpc, "telemetry": tel, "jitter_idle": idle, "jitter_load": load}
+
+
+def report(name: str, r: dict[str, Any]) -> dict[str, bool]:
+    rpc, tel, idle, load = r["rpc"], r["telemetry"], r["jitter_idle"], r["jitter_load"]
+    print(f"--- {name}")
     print(_line("ws echo floor", rpc["ws_echo_floor"]))
     print(_line("ws get_state", rpc["ws_get_state"]))
     print(_line("grpc GetState", rpc["grpc_get_state"]))
@@ -219,19 +218,43 @@ def main() -> None:
     rates = ", ".join(f"{r:.0f}" for r in tel["rate_hz"])
     print(f"telemetry 4 x 1 kHz    received {rates} Hz; lost {tel['lost']} of "
           f"{tel['received'] + tel['lost']} ({tel['loss_pct']:.3f} %)")  # fmt: skip
-    for name, s in (("loop jitter idle", idle), ("loop jitter under load", load)):
-        print(f"{name:<22} p50 {s['p50_us']:6.1f} us  p99 {s['p99_us']:7.1f} us  max {s['max_us']:8.1f} us  "
-              f"overruns {s['overruns']:.0f} / {s['n']:.0f}")  # fmt: skip
+    for label, st in (("loop jitter idle", idle), ("loop jitter under load", load)):
+        print(f"{label:<22} p50 {st['p50_us']:6.1f} us  p99 {st['p99_us']:7.1f} us  "
+              f"max {st['max_us']:8.1f} us  overruns {st['overruns']:.0f} / {st['n']:.0f}")  # fmt: skip
     g = rpc["ws_get_state"]
-    goals = {
+    return {
         "get_state p50 < 0.5 ms": g["p50_ms"] < 0.5,
         "get_state p99 < 2 ms": g["p99_ms"] < 2.0,
         "telemetry loss < 0.1 %": tel["loss_pct"] < 0.1,
         "loop p99 jitter under load <= 1.2x idle": load["p99_us"] <= 1.2 * idle["p99_us"],
     }
-    for goal, ok in goals.items():
-        print(f"goal {goal:<42} {'met' if ok else 'NOT met'}")
-    print(json.dumps({"rpc": rpc, "telemetry": tel, "jitter_idle": idle, "jitter_load": load}))
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--n", type=int, default=2000)
+    ap.add_argument("--telemetry-s", type=float, default=3.0)
+    ap.add_argument("--idle-s", type=float, default=3.0)
+    ap.add_argument("--arch", choices=("process", "thread", "both"), default="both",
+                    help="robot in its own process (mios serve's default), in-process, or both")  # fmt: skip
+    ap.add_argument("--serve", help=argparse.SUPPRESS)
+    ap.add_argument("--in-process", action="store_true", help=argparse.SUPPRESS)
+    args = ap.parse_args()
+    if args.serve:
+        import uvloop
+
+        uvloop.run(_serve(args.serve, args.in_process))
+        return
+    print(f"daemon: realtime mode, uvloop, {os.cpu_count()} cpus (shared), n={args.n}")
+    archs = ["process", "thread"] if args.arch == "both" else [args.arch]
+    results = {a: run_one(args, in_process=(a == "thread")) for a in archs}
+    goals = {}
+    for a in archs:
+        label = "robot in its own process (default)" if a == "process" else "robot in the interface's process"
+        goals[a] = report(label, results[a])
+    for goal, ok in goals[archs[0]].items():
+        print(f"goal ({archs[0]}) {goal:<42} {'met' if ok else 'NOT met'}")
+    print(json.dumps(results))
 
 
 if __name__ == "__main__":

@@ -90,6 +90,7 @@ class Command:
         self.force_axes[...] = 0.0
         self.q_d[...] = p.q
         self.dq_d[...] = 0.0
+        self.q_null[...] = p.q  # keep the arm's posture, not a pull toward q = 0
         self.gripper = None
         self.stop = False
 

@@ -36,7 +36,6 @@ class HoldPose:
 
     def start(self, p: Percept) -> None:
         self.command.hold(p)
-        self.command.q_null[:] = p.q
 
     def cycle(self, p: Percept) -> Command:
         return self.command

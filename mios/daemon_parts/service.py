@@ -69,6 +69,17 @@ class DaemonService:
     async def list_skills(self) -> JSONDict:
         return self._skills
 
+    async def loop_statistics(self, record: bool | None = None) -> JSONDict:
+        """Diagnostics (not in the public method table): the loop's period statistics since the
+        last call; ``record`` switches period recording on or off (starting afresh)."""
+        runner = self.runner
+        stats = runner.period_stats()
+        if record is not None:
+            runner.periods.clear()
+            runner.overruns = 0
+            runner.record_periods = bool(record)
+        return {"stats": stats, "realtime_priority": runner.realtime_priority}
+
     # --- tasks -------------------------------------------------------------------------------------
     async def start_task(self, skills: list[JSONDict], queue: bool = False) -> JSONDict:
         return {"task_uuid": self.engine.submit(skills, queue=queue)}
