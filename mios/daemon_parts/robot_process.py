@@ -124,6 +124,10 @@ async def _serve_pipe(daemon: Any, conn: Connection, shared: SharedState) -> Non
     done = asyncio.Event()
     tasks: set[asyncio.Task[None]] = set()
 
+    def publish_extras() -> None:
+        with contextlib.suppress(Exception):
+            shared.set_extra({"memory": daemon.memory.status(), "queued": daemon.engine.queued})
+
     def send(msg: tuple[Any, ...]) -> None:
         with contextlib.suppress(OSError, EOFError):
             conn.send(msg)
@@ -133,7 +137,9 @@ async def _serve_pipe(daemon: Any, conn: Connection, shared: SharedState) -> Non
             fn = getattr(daemon.service, method, None)
             if fn is None or method.startswith("_"):
                 raise MiosError(f"unknown robot method {method!r}")
-            send((rid, True, await fn(**kwargs)))
+            result = await fn(**kwargs)
+            publish_extras()  # a state change (queue, memory) is visible before the reply arrives
+            send((rid, True, result))
         except MiosError as err:
             send((rid, False, error_to_wire(err)))
         except Exception as exc:
@@ -169,8 +175,7 @@ async def _serve_pipe(daemon: Any, conn: Connection, shared: SharedState) -> Non
 
     async def extras() -> None:
         while not done.is_set():
-            with contextlib.suppress(Exception):
-                shared.set_extra({"memory": daemon.memory.status(), "queued": daemon.engine.queued})
+            publish_extras()
             await asyncio.sleep(EXTRA_PERIOD_S)
 
     extra_task = loop.create_task(extras())

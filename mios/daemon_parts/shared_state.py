@@ -24,9 +24,10 @@ from mios.core.percept import Percept, StateSnapshot
 MODES = ("idle", "executing", "error", "locked")
 _MODE_CODE = {m: float(i) for i, m in enumerate(MODES)}
 _N = 1 + 1 + 7 + 7 + 7 + 16 + 6 + 3
+_XSEQ = _N  # the extras slot has a seqlock counter of its own (a different writer thread)
 _SLOTS = {"uuid": 64, "fault": 1024, "extra": 8192}
 _OFFSETS: dict[str, int] = {}
-_off = _N * 8
+_off = (_N + 1) * 8
 for _k, _size in _SLOTS.items():
     _OFFSETS[_k] = _off
     _off += 4 + _size
@@ -41,16 +42,16 @@ class SharedState:
         if buf is None:
             raise OSError(f"shared memory {self.name} has no buffer")
         self._buf: memoryview = buf
-        self.vec = np.ndarray((_N,), dtype=np.float64, buffer=buf)
+        self._raw = np.ndarray((_N + 1,), dtype=np.float64, buffer=buf)
+        self.vec = self._raw[:_N]
         if create:
-            self.vec[:] = 0.0
+            self._raw[:] = 0.0
             for k in _SLOTS:
                 self._put_text(k, "")
         self._T = self.vec[23:39].reshape(4, 4).T  # view: writing a matrix into it stores column-major
         self._uuid = ""
         self._fault: dict[str, Any] | None = None
-        self._pending_extra = ""
-        self._extra = ""
+
         self._owner = create
 
     # --- writer (robot process, loop thread) -------------------------------------------------------
@@ -80,16 +81,16 @@ class SharedState:
         if fault != self._fault:
             self._put_text("fault", "" if fault is None else json.dumps(fault))
             self._fault = fault
-        extra = self._pending_extra
-        if extra is not self._extra:
-            self._put_text("extra", extra)
-            self._extra = extra
         v[0] += 1.0  # even: consistent
 
     def set_extra(self, extra: dict[str, Any]) -> None:
-        """Slow-changing extras, from any thread: the loop's next ``write`` publishes them (one
-        writer only, so the seqlock stays valid)."""
-        self._pending_extra = json.dumps(extra)
+        """Slow-changing extras (memory status, queue), from one other thread, with their own
+        seqlock counter so that they never race the loop's writes."""
+        text = json.dumps(extra)
+        x = self._raw
+        x[_XSEQ] += 1.0
+        self._put_text("extra", text)
+        x[_XSEQ] += 1.0
 
     # --- reader (interface process) ----------------------------------------------------------------
     def _get_text(self, slot: str) -> str:
@@ -97,14 +98,25 @@ class SharedState:
         n = int.from_bytes(self._buf[off : off + 4], "little")
         return bytes(self._buf[off + 4 : off + 4 + min(n, _SLOTS[slot])]).decode(errors="replace")
 
+    def _read_extra(self, tries: int) -> str:
+        x = self._raw
+        for _ in range(tries):
+            s0 = x[_XSEQ]
+            if int(s0) % 2 == 0:
+                text = self._get_text("extra")
+                if x[_XSEQ] == s0:
+                    return text
+            time.sleep(0)
+        raise TimeoutError("shared robot extras stayed inconsistent")
+
     def read(self, tries: int = 1000) -> tuple[np.ndarray, str, str, str]:
         for _ in range(tries):
             s0 = self.vec[0]
             if int(s0) % 2 == 0:
                 vec = self.vec.copy()
-                texts = self._get_text("uuid"), self._get_text("fault"), self._get_text("extra")
+                texts = self._get_text("uuid"), self._get_text("fault")
                 if self.vec[0] == s0:
-                    return vec, *texts
+                    return vec, *texts, self._read_extra(tries)
             time.sleep(0)
         raise TimeoutError("shared robot state stayed inconsistent")
 
@@ -130,7 +142,7 @@ class SharedState:
         return snap, (json.loads(extra) if extra else {})
 
     def close(self) -> None:
-        del self.vec, self._T
+        del self.vec, self._T, self._raw
         self._buf.release()
         self.shm.close()
         if self._owner:
