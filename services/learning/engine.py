@@ -203,6 +203,11 @@ class Engine:
             return
         xs = self.opt.ask(min(free, self.trials - self.next_id))
         if not xs:
+            if self._in_flight() == 0:  # nothing outstanding and nothing proposed: it would wait forever
+                raise LearningError(
+                    f"{self.opt.name} proposes no point with no trial outstanding after {self.told} trials "
+                    "(optimiser bookkeeping lost a result)"
+                )
             return
         for x in xs:
             tid = self.next_id
