@@ -10,6 +10,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from mios.control import kernels
 from mios.core.percept import N_JOINTS, Percept, Vec
 
 CARTESIAN = "cartesian"
@@ -25,6 +26,7 @@ K_Q_DEFAULT = (600.0, 600.0, 600.0, 600.0, 250.0, 150.0, 50.0)  # Nm/rad
 #: buffer order; K_x, F_d, F_ff adjacent (see Command.gains_and_wrenches)
 ARRAY_FIELDS = ("O_T_EE_d", "O_dP_EE_d", "K_x", "F_d", "F_ff", "force_axes", "q_d", "dq_d", "K_q", "q_null")
 _GW_START = 16 + 6
+_ARRAY_SET = frozenset(ARRAY_FIELDS)
 
 
 @dataclass(frozen=True)
@@ -70,11 +72,16 @@ class Command:
             i += a.size
         self._buf = buf
 
+    def __setattr__(self, name: str, value: object) -> None:
+        # assigning an array field writes into its view: the buffer stays the single storage
+        if name in _ARRAY_SET and "_buf" in self.__dict__:
+            getattr(self, name)[...] = value
+        else:
+            object.__setattr__(self, name, value)
+
     def finite(self) -> bool:
-        """True if no field holds NaN or ±∞ (one pass over the buffer when fields are views)."""
-        if all(getattr(self, n).base is self._buf for n in ARRAY_FIELDS):
-            return bool(np.isfinite(self._buf).all())
-        return all(bool(np.isfinite(getattr(self, n)).all()) for n in ARRAY_FIELDS)
+        """True if no field holds NaN or ±∞ (one compiled pass over the buffer)."""
+        return bool(kernels.all_finite(self._buf))
 
     @property
     def gains_and_wrenches(self) -> Vec:
