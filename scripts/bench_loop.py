@@ -15,6 +15,7 @@ Usage: python scripts/bench_loop.py [--cycles 20000] [--seconds 30]
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import sys
 import time
@@ -30,6 +31,46 @@ from mios.core.loop import CoreLoop
 from mios.core.runner import REALTIME, LoopRunner
 
 ROBOSUITE_OSC_STEP_US = 865.0  # measured on this machine class (DESIGN.md), robosuite 1.5.2 Panda OSC
+
+
+def bare_paced_loop(seconds: float, spin_s: float = 0.00005) -> dict[str, float]:
+    """The floor: an empty 1 kHz sleep-and-spin loop with the same priority and pacing as the
+    runner, in its own thread — what this OS/VM gives any real-time loop."""
+    import os
+    import threading
+
+    periods: list[float] = []
+
+    def run() -> None:
+        with contextlib.suppress(PermissionError, OSError, AttributeError):
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(80))
+        nxt = last = time.perf_counter()
+        end = nxt + seconds
+        while nxt < end:
+            nxt += 0.001
+            now = time.perf_counter()
+            if now > nxt:
+                nxt = now
+            elif nxt - now > spin_s:
+                time.sleep(nxt - now - spin_s)
+            while time.perf_counter() < nxt:
+                pass
+            t = time.perf_counter()
+            periods.append(t - last)
+            last = t
+
+    th = threading.Thread(target=run)
+    th.start()
+    th.join()
+    j = np.abs(np.array(periods[10:]) - 0.001) * 1e6
+    return {
+        "n": float(j.size),
+        "p50_us": float(np.percentile(j, 50)),
+        "p99_us": float(np.percentile(j, 99)),
+        "p999_us": float(np.percentile(j, 99.9)),
+        "max_us": float(j.max()),
+        "over_1ms": float(np.sum(np.array(periods[10:]) > 0.002)),
+    }
 
 
 def timed(fn, n: int) -> np.ndarray:  # type: ignore[no-untyped-def]
@@ -68,6 +109,7 @@ def main() -> int:
         f" {ROBOSUITE_OSC_STEP_US / f50:.1f}x faster"
     )
 
+    floor = bare_paced_loop(args.seconds)
     loop = CoreLoop(MujocoBody(args.scene))
     runner = LoopRunner(loop, REALTIME)
     runner.start()
@@ -76,11 +118,14 @@ def main() -> int:
     time.sleep(args.seconds)
     runner.stop()
     st = runner.period_stats()
-    print(f"realtime mode, {args.seconds:.0f} s, {st['n']:.0f} periods")
-    print(
-        f"  jitter p50 {st['p50_us']:.1f} µs, p99 {st['p99_us']:.1f} µs, p99.9 {st['p999_us']:.1f} µs, "
-        f"max {st['max_us']:.1f} µs; periods over 2 ms: {st['over_1ms']:.0f}; overruns {st['overruns']:.0f}"
-    )
+    print(f"realtime mode, {args.seconds:.0f} s each; period jitter |period - 1 ms| in µs")
+    print(f"  {'':34s} {'p50':>8s} {'p99':>8s} {'p99.9':>9s} {'max':>9s} {'>2 ms':>6s}")
+    for label, x in (("empty paced loop (floor, same OS)", floor), ("mios core loop (insertion scene)", st)):
+        print(
+            f"  {label:34s} {x['p50_us']:8.1f} {x['p99_us']:8.1f} {x['p999_us']:9.1f} {x['max_us']:9.1f}"
+            f" {x['over_1ms']:6.0f}"
+        )
+    print(f"  overruns of the mios loop: {st['overruns']:.0f}; SCHED_FIFO: {runner.realtime_priority}")
     summary = {
         "fast_full_median_us": round(f50, 1),
         "fast_full_p99_us": round(f99, 1),
@@ -88,6 +133,7 @@ def main() -> int:
         "ratio_full_over_bare": round(f50 / b50, 2),
         "realtime_factor": round(1000.0 / f50, 1),
         "realtime_jitter": {k: round(v, 1) for k, v in st.items()},
+        "realtime_jitter_floor": {k: round(v, 1) for k, v in floor.items()},
     }
     print(json.dumps(summary))
     return 0

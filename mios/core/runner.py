@@ -34,7 +34,7 @@ FAST, REALTIME = "fast", "realtime"
 
 class LoopRunner:
     def __init__(
-        self, loop: CoreLoop, mode: str = FAST, spin_s: float = 0.0002, rt_priority: int = 80
+        self, loop: CoreLoop, mode: str = FAST, spin_s: float = 0.00005, rt_priority: int = 80
     ) -> None:
         if mode not in (FAST, REALTIME):
             from mios.errors import ConfigError
