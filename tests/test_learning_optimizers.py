@@ -279,3 +279,18 @@ def test_bad_results_and_states_are_rejected_clearly() -> None:
         restore_optimizer({**state, "algorithm": "cmaes", "algo": {"events": [["bogus"]]}})
     with pytest.raises(LearningError):
         restore_optimizer({"no": "algorithm"})
+
+
+def test_cmaes_counts_every_result_for_identical_points() -> None:
+    """Two identical proposals (e.g. a prior injected twice) each take one result; the
+    generation completes and the next one opens."""
+    from services.learning.optimizers import Prior, make_optimizer
+
+    point = np.full(3, 0.3)
+    pt = tuple(float(v) for v in point)
+    opt = make_optimizer("cmaes", 3, seed=1, prior=Prior(mean=pt, sigma=0.2, points=(pt, pt)))
+    n = opt.popsize if hasattr(opt, "popsize") else 7
+    xs = opt.ask(n)
+    assert sum(bool(np.array_equal(x, point)) for x in xs) >= 2
+    opt.tell(xs, [float(np.sum(x**2)) for x in xs], [True] * len(xs))
+    assert len(opt.ask(1)) == 1  # a new generation opened: nothing was lost

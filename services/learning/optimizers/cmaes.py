@@ -66,7 +66,9 @@ class CMAES(Optimizer):
         self._gen: list[np.ndarray] = []  # cma's solutions of the open generation
         self._handed = 0  # how many of them were handed out
         self._results: dict[int, float] = {}
-        self._keys: dict[bytes, int] = {}
+        # handed-out point → indices in the generation (a list: injected prior points, or two
+        # solutions clipped onto the same bound, may be identical; each result fills one slot)
+        self._keys: dict[bytes, list[int]] = {}
         self.restarts = 0
         prior_pts = self._prior_points()
         if prior_pts:
@@ -99,7 +101,7 @@ class CMAES(Optimizer):
         out = []
         for i in range(self._handed, self._handed + k):
             x = np.clip(self._gen[i], 0.0, 1.0)
-            self._keys[x.tobytes()] = i
+            self._keys.setdefault(x.tobytes(), []).append(i)
             out.append(x)
         self._handed += k
         return out
@@ -123,8 +125,9 @@ class CMAES(Optimizer):
         if not self._replaying:
             self._events.append(["tell", [x.tolist() for x in xs], costs.tolist(), list(successes)])
         for x, c in zip(xs, costs, strict=True):
-            i = self._keys.get(x.tobytes())
-            if i is not None and i not in self._results:
+            slots = self._keys.get(x.tobytes(), [])
+            i = next((j for j in slots if j not in self._results), None)
+            if i is not None:
                 self._results[i] = float(c)
         if self._gen and len(self._results) == len(self._gen):
             with warnings.catch_warnings():
