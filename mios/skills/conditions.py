@@ -323,6 +323,58 @@ def default_preconditions(roi_lo_m: Sequence[float], roi_hi_m: Sequence[float]) 
     return [InsideROI(roi_lo_m, roi_hi_m)]
 
 
+class DefaultErrors(Condition):
+    """C_err,0 = {‖f_ext‖ > f_max, ‖m_ext‖ > m_max, T_EE ∉ ROI, t > t_max} (thesis §3.1), fused.
+
+    One condition evaluated in one pass (it runs every cycle of every skill); after a true
+    ``check``, ``code`` and ``reason`` describe the condition that fired first in that order. The
+    parts are also available separately (``ForceAbove``, ``OutsideROI``, ``Timeout``).
+    """
+
+    code = "f_max_exceeded"
+
+    def __init__(
+        self,
+        f_max_N: float,
+        m_max_Nm: float,
+        roi_lo_m: Sequence[float],
+        roi_hi_m: Sequence[float],
+        t_max_s: float,
+    ) -> None:
+        self.force = ForceAbove(f_max_N, code="f_max_exceeded")
+        self.moment = ForceAbove(m_max_Nm, moment=True, code="f_max_exceeded")
+        self.roi = OutsideROI(roi_lo_m, roi_hi_m)
+        self.timeout = Timeout(t_max_s)
+        self._f2 = float(f_max_N) ** 2
+        self._m2 = float(m_max_Nm) ** 2
+        self._lo, self._hi = self.roi.lo_m, self.roi.hi_m
+        self._fired: Condition = self.force
+
+    def initialize(self, p: Percept, t: float) -> None:
+        self.timeout.initialize(p, t)
+
+    def check(self, p: Percept, t: float) -> bool:
+        fx, fy, fz, mx, my, mz = p.O_F_ext.tolist()
+        x, y, z = p.O_T_EE[:3, 3].tolist()
+        lo, hi = self._lo, self._hi
+        if fx * fx + fy * fy + fz * fz > self._f2:
+            fired: Condition = self.force
+        elif mx * mx + my * my + mz * mz > self._m2:
+            fired = self.moment
+        elif not (lo[0] <= x <= hi[0] and lo[1] <= y <= hi[1] and lo[2] <= z <= hi[2]):
+            fired = self.roi
+        elif t - self.timeout.t_start_s > self.timeout.duration_s:
+            fired = self.timeout
+        else:
+            return False
+        self._fired = fired
+        self.code = fired.code
+        return True
+
+    def reason(self, p: Percept, t: float) -> str:
+        return self._fired.reason(p, t)
+
+
 def default_error_conditions(
     f_max_N: float,
     m_max_Nm: float,
@@ -330,13 +382,8 @@ def default_error_conditions(
     roi_hi_m: Sequence[float],
     t_max_s: float,
 ) -> list[Condition]:
-    """C_err,0 = {|f_ext| > f_max, T_EE ∉ ROI, t > t_max} (thesis §3.1)."""
-    return [
-        ForceAbove(f_max_N, code="f_max_exceeded"),
-        ForceAbove(m_max_Nm, moment=True, code="f_max_exceeded"),
-        OutsideROI(roi_lo_m, roi_hi_m),
-        Timeout(t_max_s),
-    ]
+    """C_err,0 = {|f_ext| > f_max, T_EE ∉ ROI, t > t_max} (thesis §3.1), as one fused condition."""
+    return [DefaultErrors(f_max_N, m_max_Nm, roi_lo_m, roi_hi_m, t_max_s)]
 
 
 class Predicate(Condition):

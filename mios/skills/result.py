@@ -18,8 +18,6 @@ from dataclasses import dataclass, field
 from types import MappingProxyType
 from typing import Any
 
-import numpy as np
-
 from mios.core.percept import Percept
 from mios.errors import ValidationError
 
@@ -126,10 +124,10 @@ class CostAccumulator:
     def update(self, p: Percept, t: float) -> None:
         dt = t - self.t_prev
         self.t_prev = t
-        F = p.O_F_ext
-        fx, fy, fz = float(F[0]), float(F[1]), float(F[2])
+        fx, fy, fz = p.O_F_ext[:3].tolist()
         f = math.sqrt(fx * fx + fy * fy + fz * fz)
-        tau = math.sqrt(float(np.dot(p.tau_ext, p.tau_ext)))
+        te = p.tau_ext
+        tau = math.sqrt(float(te @ te))
         if f > self.f_max:
             self.f_max = f
         if tau > self.tau_max:
