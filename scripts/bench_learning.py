@@ -8,7 +8,8 @@ In one run:
    success rate, wall time, and the verification of each seed's best parameters on
    ``--verify`` fresh scene seeds against the skill's defaults (success rate, mean time);
 4. level-1 transfer 10 mm -> 12 mm peg: per seed, ``--prior auto`` on peg_radius 0.006 from the
-   10 mm experiment vs a cold start; learning effort LE (eq. 2.35), median over seeds.
+   10 mm experiment vs a cold start; learning effort LE (eq. 2.35) and the learning effort ratio
+   LER (eq. 2.36, which removes the bias b of the minimum reachable cost), median over seeds.
 
 Goals (issue 6): CMA-ES overhead <= 1 ms/trial; 130 trials <= 60 s with 2 agents; learned
 parameters >= 90 % success on fresh seeds and faster than the defaults; transfer cuts LE >= 30 %.
@@ -40,7 +41,7 @@ from services.learning.agents import AgentClient, TrialRequest  # noqa: E402
 from services.learning.engine import trial_seed  # noqa: E402
 from services.learning.experiment import Experiment, RunOptions  # noqa: E402
 from services.learning.fleet import Fleet  # noqa: E402
-from services.learning.metrics import learning_effort  # noqa: E402
+from services.learning.metrics import learning_effort, learning_effort_ratio  # noqa: E402
 from services.learning.problem import LearningProblem, cost_from_result, load_problem, parse_problem  # noqa: E402
 from services.learning.store import open_store  # noqa: E402
 
@@ -130,7 +131,7 @@ def main() -> None:
             s = run(p10, urls[:k], str(tmp / f"rate{k}.sqlite"), 0, "none", algorithm="random",
                     trials=args.rate_trials)  # fmt: skip
             fig[f"trials_per_s_{k}_agents"] = s["trials_per_s"]
-        first, final, walls, verif, le_cold, le_prior = [], [], [], [], [], []
+        first, final, walls, verif, le_cold, le_prior, ler = [], [], [], [], [], [], []
         defaults = verify(p10, urls, {}, args.verify)
         for seed in range(args.seeds):
             db = str(tmp / f"kb{seed}.sqlite")
@@ -144,11 +145,15 @@ def main() -> None:
             warm = run(p12, urls, db, seed, "auto", trials=args.trials, population=args.population)
             cold = run(p12, urls, str(tmp / f"cold{seed}.sqlite"), seed, "none", trials=args.trials,
                        population=args.population)  # fmt: skip
-            le_prior.append(learning_effort([t["cost"] for t in warm.pop("_trials")]))
-            le_cold.append(learning_effort([t["cost"] for t in cold.pop("_trials")]))
+            c_warm = [t["cost"] for t in warm.pop("_trials")]
+            c_cold = [t["cost"] for t in cold.pop("_trials")]
+            le_prior.append(learning_effort(c_warm))
+            le_cold.append(learning_effort(c_cold))
+            ler.append(learning_effort_ratio(c_cold, c_warm))  # eq. 2.36: the bias b removed
             print(f"seed {seed}: first success {s['first_success']}, final gen {final[-1]:.0%}, "
                   f"{s['wall_s']:.1f} s, best {s['best_cost']}, verify {verif[-1]}, "
-                  f"LE 12mm prior {le_prior[-1]:.1f} cold {le_cold[-1]:.1f} (prior from {warm['prior']})",
+                  f"LE 12mm prior {le_prior[-1]:.1f} cold {le_cold[-1]:.1f}, LER {ler[-1]:.3f} "
+                  f"(prior from {warm['prior']})",
                   flush=True)  # fmt: skip
     ok_verif = [v for v in verif if v is not None]
     fig.update(
@@ -167,6 +172,8 @@ def main() -> None:
         le_prior_median=float(np.median(le_prior)),
         le_reduction=1.0 - float(np.median(le_prior)) / float(np.median(le_cold)),
         le_ratio_median=float(np.median(np.array(le_prior) / np.array(le_cold))),
+        ler_median=float(np.median(ler)),
+        ler_effort_cut=1.0 - float(np.median(ler)),
     )
     print("\nfigure                               value        goal")
     goals = {
@@ -175,7 +182,8 @@ def main() -> None:
         "median_wall_s": "<= 60 s (130 trials)",
         "verify_learned_success": ">= 0.9",
         "verify_learned_time_s": "< default",
-        "le_reduction": ">= 0.3",
+        "le_reduction": "(raw LE, incl. the floor b)",
+        "ler_effort_cut": ">= 0.3 (1 - LER, eq. 2.36)",
     }
     for k, v in fig.items():
         val = f"{v:.4g}" if isinstance(v, float) else str(v)
