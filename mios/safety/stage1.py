@@ -69,9 +69,12 @@ class CommandSafety:
             self.last_violation = f"non-finite value in command field {', '.join(bad)}"
             o.hold(p)
             return self.last_violation
-        o.mode = c.mode
-        o.gripper = c.gripper
-        o.stop = c.stop
+        if o.mode != c.mode:
+            o.mode = c.mode
+        if o.gripper is not c.gripper:
+            o.gripper = c.gripper
+        if o.stop != c.stop:
+            o.stop = c.stop
         o.force_axes[:] = c.force_axes
         o.q_null[:] = c.q_null
         o.K_q[:] = c.K_q

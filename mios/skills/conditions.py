@@ -228,14 +228,13 @@ class PoseReached(Condition):
 
     def error_in_target(self, p: Percept) -> tuple[float, float, float]:
         """EE position relative to the target, in the target frame (m)."""
-        T, G = p.O_T_EE, self.target
-        dx = float(T[0, 3]) - float(G[0, 3])
-        dy = float(T[1, 3]) - float(G[1, 3])
-        dz = float(T[2, 3]) - float(G[2, 3])
+        x, y, z = p.O_T_EE[:3, 3].tolist()
+        (g00, g01, g02, gx), (g10, g11, g12, gy), (g20, g21, g22, gz) = self.target[:3].tolist()
+        dx, dy, dz = x - gx, y - gy, z - gz
         return (
-            float(G[0, 0]) * dx + float(G[1, 0]) * dy + float(G[2, 0]) * dz,
-            float(G[0, 1]) * dx + float(G[1, 1]) * dy + float(G[2, 1]) * dz,
-            float(G[0, 2]) * dx + float(G[1, 2]) * dy + float(G[2, 2]) * dz,
+            g00 * dx + g10 * dy + g20 * dz,
+            g01 * dx + g11 * dy + g21 * dz,
+            g02 * dx + g12 * dy + g22 * dz,
         )
 
     def check(self, p: Percept, t: float) -> bool:

@@ -217,7 +217,8 @@ class Skill:
         if self.state == S1 or self.state == SE:
             return c
         t = p.time_s
-        c.gripper = None
+        if c.gripper is not None:
+            c.gripper = None
         if self.state == S0:
             if self._graph is None:
                 try:
