@@ -99,12 +99,7 @@ class LoopRunner:
         if self._thread is not None:
             self._thread.join(timeout)
         self._thread = None
-        while self._requests:
-            fn, fut = self._requests.popleft()
-            try:
-                fut.set_result(fn())
-            except Exception as exc:
-                fut.set_exception(exc)
+        self._drain()  # requests that arrived after the last cycle still get their answer
 
     def _drain(self) -> None:
         while self._requests:

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 from mios.skills.parameters import ParamSpec
 
 
@@ -38,5 +40,41 @@ def motion_specs(
             "m/s³, rad/s³",
             size=2,
             description="max translational / rotational jerk",
+        ),
+    )
+
+
+def wiggle_specs(rot_amplitude_Nm: float) -> tuple[ParamSpec, ...]:
+    """The Lissajous wrench wiggle a·sin(2π f t + φ) of π_d,27/28: amplitudes (rotational default
+    ``rot_amplitude_Nm`` about x and y), frequencies 3 / 4 Hz, phases (φ_y = π/2)."""
+    return (
+        ParamSpec(
+            "wiggle_a",
+            (0.0, 0.0, 0.0, rot_amplitude_Nm, rot_amplitude_Nm, 0.0),
+            0.0,
+            (10.0, 10.0, 10.0, 3.0, 3.0, 1.0),
+            "N, Nm",
+            learnable=True,
+            size=6,
+            description="Lissajous wrench amplitudes a",
+        ),
+        ParamSpec(
+            "wiggle_f_Hz",
+            (0.0, 0.0, 0.0, 3.0, 4.0, 0.0),
+            0.0,
+            6.0,
+            "Hz",
+            learnable=True,
+            size=6,
+            description="Lissajous wrench frequencies f",
+        ),
+        ParamSpec(
+            "wiggle_phase_rad",
+            (0.0, 0.0, 0.0, 0.0, math.pi / 2, 0.0),
+            -math.pi,
+            math.pi,
+            "rad",
+            size=6,
+            description="Lissajous wrench phases φ",
         ),
     )

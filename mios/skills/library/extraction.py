@@ -16,14 +16,12 @@ Success: the end effector is within ``tol_m`` / ``tol_rad`` of Approach.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from mios.core.percept import Percept, Vec
 from mios.errors import ValidationError
 from mios.skills.conditions import Condition, Grasped, ObjectLost, PoseReached
-from mios.skills.library.common import motion_specs
+from mios.skills.library.common import motion_specs, wiggle_specs
 from mios.skills.parameters import ParamSpec, merge_specs
 from mios.skills.policies import CartesianMotion, LissajousWrench, Stiffness
 from mios.skills.primitive import ManipulationGraph, Primitive
@@ -51,35 +49,7 @@ EXTRACTION_SPECS = (
         size=2,
         description="max acceleration while pulling out",
     ),
-    ParamSpec(
-        "wiggle_a",
-        (0.0, 0.0, 0.0, 0.5, 0.5, 0.0),
-        0.0,
-        (10.0, 10.0, 10.0, 3.0, 3.0, 1.0),
-        "N, Nm",
-        learnable=True,
-        size=6,
-        description="Lissajous wrench amplitudes a",
-    ),
-    ParamSpec(
-        "wiggle_f_Hz",
-        (0.0, 0.0, 0.0, 3.0, 4.0, 0.0),
-        0.0,
-        6.0,
-        "Hz",
-        learnable=True,
-        size=6,
-        description="Lissajous wrench frequencies f",
-    ),
-    ParamSpec(
-        "wiggle_phase_rad",
-        (0.0, 0.0, 0.0, 0.0, math.pi / 2, 0.0),
-        -math.pi,
-        math.pi,
-        "rad",
-        size=6,
-        description="Lissajous wrench phases φ",
-    ),
+    *wiggle_specs(0.5),
     ParamSpec(
         "K_extract",
         (500.0, 500.0, 2000.0, 150.0, 150.0, 150.0),

@@ -37,7 +37,7 @@ from mios.errors import ValidationError
 from mios.skills import policy as ch
 from mios.skills.conditions import Condition, Grasped, ObjectLost, PoseReached
 from mios.skills.geometry import matrix_from_rotvec
-from mios.skills.library.common import motion_specs
+from mios.skills.library.common import motion_specs, wiggle_specs
 from mios.skills.parameters import ParamSpec, merge_specs
 from mios.skills.policies import CartesianMotion, ConstantWrench, LissajousWrench, MoveUntilContact, Stiffness
 from mios.skills.primitive import ManipulationGraph, Primitive
@@ -61,35 +61,7 @@ INSERTION_SPECS = (
         "insert_lead_m", 0.004, 0.0, 0.02, "m", learnable=True, description="axial set-point lead over the EE"
     ),
     ParamSpec("f_push_N", 3.0, 0.0, 20.0, "N", learnable=True, description="push force along the hole"),
-    ParamSpec(
-        "wiggle_a",
-        (0.0, 0.0, 0.0, 0.8, 0.8, 0.0),
-        0.0,
-        (10.0, 10.0, 10.0, 3.0, 3.0, 1.0),
-        "N, Nm",
-        learnable=True,
-        size=6,
-        description="Lissajous wrench amplitudes a",
-    ),
-    ParamSpec(
-        "wiggle_f_Hz",
-        (0.0, 0.0, 0.0, 3.0, 4.0, 0.0),
-        0.0,
-        6.0,
-        "Hz",
-        learnable=True,
-        size=6,
-        description="Lissajous wrench frequencies f",
-    ),
-    ParamSpec(
-        "wiggle_phase_rad",
-        (0.0, 0.0, 0.0, 0.0, math.pi / 2, 0.0),
-        -math.pi,
-        math.pi,
-        "rad",
-        size=6,
-        description="Lissajous wrench phases φ",
-    ),
+    *wiggle_specs(0.8),
     ParamSpec(
         "search_pitch_m", 0.002, 0.0002, 0.01, "m", learnable=True, description="spiral search: arm spacing"
     ),
