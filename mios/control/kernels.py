@@ -427,3 +427,43 @@ def joint_limit_code(
         if not math.isfinite(qacc[k]):
             return -1
     return 0
+
+
+@nb.njit(**_JIT)
+def rotation_angle(R_a: np.ndarray, R_b: np.ndarray) -> float:
+    """Geodesic angle (rad) between two rotations: acos((tr(R_aᵀ R_b) − 1) / 2)."""
+    tr = 0.0
+    for i in range(3):
+        for j in range(3):
+            tr += R_a[i, j] * R_b[i, j]
+    return math.acos(max(-1.0, min(1.0, 0.5 * (tr - 1.0))))
+
+
+@nb.njit(**_JIT)
+def straight_line_pose(
+    T0: np.ndarray,
+    u: np.ndarray,
+    s: float,
+    ds: float,
+    phi: float,
+    dphi: float,
+    R0: np.ndarray,
+    A: np.ndarray,
+    B: np.ndarray,
+    k_O: np.ndarray,
+    rotate: bool,
+    T_out: np.ndarray,
+    twist_out: np.ndarray,
+) -> None:
+    """Pose and twist along a straight line with a rotation about a fixed axis (Rodrigues):
+    p = p0 + s u, R = R0 + sin φ A + (1 − cos φ) B, twist = [ds u, dφ k_O]."""
+    for i in range(3):
+        T_out[i, 3] = T0[i, 3] + s * u[i]
+        twist_out[i] = ds * u[i]
+        twist_out[i + 3] = dphi * k_O[i]
+    if rotate:
+        sn = math.sin(phi)
+        cs = 1.0 - math.cos(phi)
+        for i in range(3):
+            for j in range(3):
+                T_out[i, j] = R0[i, j] + sn * A[i, j] + cs * B[i, j]

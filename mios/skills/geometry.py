@@ -10,6 +10,7 @@ import math
 
 import numpy as np
 
+from mios.control import kernels
 from mios.core.percept import Vec
 from mios.errors import ValidationError
 
@@ -62,11 +63,7 @@ def matrix_from_rotvec(rx: float, ry: float, rz: float, out: Vec) -> Vec:
 
 def rotation_angle_between(R_a: Vec, R_b: Vec) -> float:
     """Geodesic angle (rad) between two rotations, without allocating: acos((tr(Ra^T Rb) - 1)/2)."""
-    tr = 0.0
-    for i in range(3):
-        for j in range(3):
-            tr += float(R_a[i, j]) * float(R_b[i, j])
-    return math.acos(max(-1.0, min(1.0, 0.5 * (tr - 1.0))))
+    return float(kernels.rotation_angle(R_a, R_b))
 
 
 def position_distance(T_a: Vec, T_b: Vec) -> float:

@@ -18,6 +18,7 @@ from collections.abc import Callable
 import numpy as np
 from ruckig import InputParameter, Result, Ruckig, Trajectory
 
+from mios.control import kernels
 from mios.control.command import CARTESIAN, JOINT, Command
 from mios.core.percept import N_JOINTS, Percept, Vec
 from mios.errors import SkillError
@@ -61,9 +62,12 @@ class CartesianMotion(ch.Policy):
         self._u = (0.0, 0.0, 0.0)  # unit direction of travel, base frame
         self._k_EE = (0.0, 0.0, 1.0)  # rotation axis in the start EE frame
         self._k_O = (0.0, 0.0, 1.0)  # rotation axis in the base frame
-        self._R0_flat: tuple[float, ...] = (1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0)
-        self._A_flat: tuple[float, ...] = (0.0,) * 9
-        self._B_flat: tuple[float, ...] = (0.0,) * 9
+        # Rodrigues terms and directions as arrays for the compiled per-cycle step
+        self._R0 = np.eye(3)  # (3,3)
+        self._A = np.zeros((3, 3))  # (3,3) R0 [k]x
+        self._B = np.zeros((3, 3))  # (3,3) R0 [k]x²
+        self._u_arr = np.zeros(3)
+        self._kO_arr = np.zeros(3)
         self._otg = Ruckig(2)
         self._inp = InputParameter(2)
         self._traj = Trajectory(2)
@@ -71,6 +75,7 @@ class CartesianMotion(ch.Policy):
         self.distance_m = 0.0
         self.angle_rad = 0.0
         self._done = False
+        self._rot_written = False
 
     def initialize(self, p: Percept, t: float) -> None:
         super().initialize(p, t)
@@ -98,9 +103,11 @@ class CartesianMotion(ch.Policy):
         # R(φ) = R0 exp(φ[k]x) = R0 + sin φ · R0[k]x + (1 − cos φ) · R0[k]x² (Rodrigues), precomputed
         kx, ky, kz = self._k_EE
         K = np.array(((0.0, -kz, ky), (kz, 0.0, -kx), (-ky, kx, 0.0)))
-        self._R0_flat = tuple(float(x) for x in R0.ravel())
-        self._A_flat = tuple(float(x) for x in (R0 @ K).ravel())
-        self._B_flat = tuple(float(x) for x in (R0 @ K @ K).ravel())
+        self._R0[...] = R0
+        self._A[...] = R0 @ K
+        self._B[...] = R0 @ K @ K
+        self._u_arr[:] = self._u
+        self._kO_arr[:] = self._k_O
         inp = self._inp
         inp.current_position = [0.0, 0.0]
         inp.current_velocity = [0.0, 0.0]
@@ -116,9 +123,11 @@ class CartesianMotion(ch.Policy):
             raise SkillError(f"{self.name}: trajectory generation failed ({result})")
         self.duration_s = float(self._traj.duration)
         self._done = False
+        self._rot_written = False
 
     def step(self, p: Percept, t: float, c: Command) -> None:
-        c.mode = CARTESIAN
+        if c.mode != CARTESIAN:
+            c.mode = CARTESIAN
         tau = t - self.t_start_s
         if tau >= self.duration_s:
             c.O_T_EE_d[...] = self.O_T_goal
@@ -126,19 +135,14 @@ class CartesianMotion(ch.Policy):
             self._done = True
             return
         (s, phi), (ds, dphi), _ = self._traj.at_time(tau)
-        T0, u, T = self._O_T_0, self._u, c.O_T_EE_d
-        T[0, 3] = float(T0[0, 3]) + s * u[0]
-        T[1, 3] = float(T0[1, 3]) + s * u[1]
-        T[2, 3] = float(T0[2, 3]) + s * u[2]
-        if self.angle_rad > 0.0:
-            sn, cs = math.sin(phi), 1.0 - math.cos(phi)
-            R0, A, B = self._R0_flat, self._A_flat, self._B_flat
-            r = [R0[i] + sn * A[i] + cs * B[i] for i in range(9)]
-            T[:3, :3] = (r[0:3], r[3:6], r[6:9])
-        else:
-            T[:3, :3] = T0[:3, :3]
-        kO = self._k_O
-        c.O_dP_EE_d[...] = (ds * u[0], ds * u[1], ds * u[2], dphi * kO[0], dphi * kO[1], dphi * kO[2])
+        rotate = self.angle_rad > 0.0
+        if not rotate and not self._rot_written:
+            c.O_T_EE_d[:3, :3] = self._O_T_0[:3, :3]
+        self._rot_written = not rotate
+        kernels.straight_line_pose(
+            self._O_T_0, self._u_arr, s, ds, phi, dphi, self._R0, self._A, self._B, self._kO_arr,
+            rotate, c.O_T_EE_d, c.O_dP_EE_d,
+        )  # fmt: skip
 
     def done(self, p: Percept, t: float) -> bool:
         return self._done or t - self.t_start_s >= self.duration_s
