@@ -4,8 +4,10 @@ from __future__ import annotations
 
 import argparse
 import asyncio
+import contextlib
 import inspect
 import json
+import os
 import sys
 from collections.abc import Sequence
 from typing import Any, TextIO
@@ -135,6 +137,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     handlers = {"serve": _serve, "call": _call, "telemetry": _telemetry}
     try:
         return handlers[args.command](args)
+    except BrokenPipeError:  # `mios telemetry | head`: the reader left; stop quietly
+        with contextlib.suppress(OSError):
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
     except MiosError as err:
         print(f"error: {err.message}", file=sys.stderr)
         remote = err.data.get("remote")
