@@ -12,7 +12,7 @@ import pytest
 
 from mios.core.percept import Percept
 from mios.daemon_parts.launch import ProcessDaemon
-from mios.daemon_parts.robot_process import error_from_wire, error_to_wire
+from mios.daemon_parts.remote_service import error_from_wire, error_to_wire
 from mios.daemon_parts.shared_state import SharedState
 from mios.errors import MiosError, TaskError, ValidationError
 from mios.interface.client import RpcClient
