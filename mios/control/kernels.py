@@ -467,3 +467,23 @@ def straight_line_pose(
         for i in range(3):
             for j in range(3):
                 T_out[i, j] = R0[i, j] + sn * A[i, j] + cs * B[i, j]
+
+
+@nb.njit(**_JIT)
+def accumulate_costs(state: np.ndarray, F_ext: np.ndarray, tau_ext: np.ndarray, t: float) -> None:
+    """Cost terms over a skill's execution; ``state`` = [t_first, t_prev, ∫‖f‖dt, max ‖f‖,
+    ∫‖τ_ext‖dt, max ‖τ_ext‖] (updated in place, once per cycle)."""
+    dt = t - state[1]
+    state[1] = t
+    f = math.sqrt(F_ext[0] * F_ext[0] + F_ext[1] * F_ext[1] + F_ext[2] * F_ext[2])
+    s = 0.0
+    for k in range(tau_ext.shape[0]):
+        s += tau_ext[k] * tau_ext[k]
+    tau = math.sqrt(s)
+    if f > state[3]:
+        state[3] = f
+    if tau > state[5]:
+        state[5] = tau
+    if dt > 0.0:
+        state[2] += f * dt
+        state[4] += tau * dt

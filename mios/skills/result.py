@@ -18,6 +18,9 @@ from dataclasses import dataclass, field
 from types import MappingProxyType
 from typing import Any
 
+import numpy as np
+
+from mios.control import kernels
 from mios.core.percept import Percept
 from mios.errors import ValidationError
 
@@ -106,42 +109,39 @@ class SkillResult:
 
 
 class CostAccumulator:
-    """Per-cycle accumulation of the cost terms; allocation-free on the cycle path."""
+    """Per-cycle accumulation of the cost terms (one compiled call, no allocation)."""
 
-    __slots__ = ("f_int", "f_max", "t_first", "t_prev", "tau_int", "tau_max")
+    __slots__ = ("_s",)
 
     def __init__(self) -> None:
+        self._s = np.zeros(6)  # [t_first, t_prev, ∫‖f‖dt, max ‖f‖, ∫‖τ‖dt, max ‖τ‖]
         self.reset(0.0)
 
     def reset(self, t: float) -> None:
-        self.t_first = t
-        self.t_prev = t
-        self.f_int = 0.0
-        self.f_max = 0.0
-        self.tau_int = 0.0
-        self.tau_max = 0.0
+        self._s[:] = (t, t, 0.0, 0.0, 0.0, 0.0)
 
     def update(self, p: Percept, t: float) -> None:
-        dt = t - self.t_prev
-        self.t_prev = t
-        fx, fy, fz = p.O_F_ext[:3].tolist()
-        f = math.sqrt(fx * fx + fy * fy + fz * fz)
-        te = p.tau_ext
-        tau = math.sqrt(float(te @ te))
-        if f > self.f_max:
-            self.f_max = f
-        if tau > self.tau_max:
-            self.tau_max = tau
-        if dt > 0.0:
-            self.f_int += f * dt
-            self.tau_int += tau * dt
+        kernels.accumulate_costs(self._s, p.O_F_ext, p.tau_ext, t)
+
+    @property
+    def t_first(self) -> float:
+        return float(self._s[0])
+
+    @property
+    def f_max(self) -> float:
+        return float(self._s[3])
+
+    @property
+    def tau_max(self) -> float:
+        return float(self._s[5])
 
     def terms(self, t_end: float) -> dict[str, float]:
-        T = max(0.0, t_end - self.t_first)
+        t_first, _, f_int, f_max, tau_int, tau_max = self._s.tolist()
+        T = max(0.0, t_end - t_first)
         return {
             "time": T,
-            "contact_force": self.f_int / T if T > 0 else 0.0,
-            "contact_force_max": self.f_max,
-            "contact_torque": self.tau_int / T if T > 0 else 0.0,
-            "contact_torque_max": self.tau_max,
+            "contact_force": f_int / T if T > 0 else 0.0,
+            "contact_force_max": f_max,
+            "contact_torque": tau_int / T if T > 0 else 0.0,
+            "contact_torque_max": tau_max,
         }

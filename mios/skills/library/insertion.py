@@ -102,7 +102,8 @@ INSERTION_SPECS = (
 
 def _dot(T: Vec, u: tuple[float, float, float]) -> float:
     """Position of the pose T (4,4) along the unit vector u (m)."""
-    return float(T[0, 3]) * u[0] + float(T[1, 3]) * u[1] + float(T[2, 3]) * u[2]
+    x, y, z = T[:3, 3].tolist()
+    return x * u[0] + y * u[1] + z * u[2]
 
 
 class AxialFollow(ch.Policy):
@@ -121,13 +122,14 @@ class AxialFollow(ch.Policy):
         self.u = (float(axis[0]), float(axis[1]), float(axis[2]))
         self.lead_m = float(lead_m)
         self.v_axial_mps = float(v_axial_mps)
+        self._goal_u = _dot(self.goal, self.u)  # the goal's position along u (constant)
         self._lateral_goal = np.eye(4)  # (4,4) goal moved back along u to the start depth
         self._lateral = CartesianMotion(lambda p: self._lateral_goal, v_max, a_max, j_max, name="lateral")
         self.remaining_m = 0.0  # set-point distance to the goal along u
         self._t_prev = 0.0
 
     def _remaining(self, T: Vec) -> float:
-        return _dot(self.goal, self.u) - _dot(T, self.u)
+        return self._goal_u - _dot(T, self.u)
 
     def initialize(self, p: Percept, t: float) -> None:
         super().initialize(p, t)
@@ -143,11 +145,10 @@ class AxialFollow(ch.Policy):
         self._lateral.step(p, t, c)
         target = max(0.0, min(self.remaining_m, self._remaining(p.O_T_EE) - self.lead_m))
         self.remaining_m = max(target, self.remaining_m - self.v_axial_mps * max(dt, 0.0))
-        shift = self._remaining(c.O_T_EE_d) - self.remaining_m  # move the set-point along u by this
-        u, T = self.u, c.O_T_EE_d
-        T[0, 3] += shift * u[0]
-        T[1, 3] += shift * u[1]
-        T[2, 3] += shift * u[2]
+        T, u = c.O_T_EE_d, self.u
+        x, y, z = T[:3, 3].tolist()
+        shift = self._goal_u - (x * u[0] + y * u[1] + z * u[2]) - self.remaining_m
+        T[:3, 3] = (x + shift * u[0], y + shift * u[1], z + shift * u[2])  # along u by ``shift``
 
     def done(self, p: Percept, t: float) -> bool:
         return self.remaining_m <= 0.0 and self._lateral.done(p, t)
@@ -199,7 +200,8 @@ class SpiralSearch(ch.Policy):
         dt, self._t_prev = t - self._t_prev, t
         if not self.found and _dot(p.O_T_EE, self.u) - self._s0 >= self.found_depth_m:
             self.found = True
-            d = [float(p.O_T_EE[i, 3]) - float(T[i, 3]) for i in range(3)]
+            ee, sp = p.O_T_EE[:3, 3].tolist(), T[:3, 3].tolist()
+            d = [ee[i] - sp[i] for i in range(3)]
             along = d[0] * self.u[0] + d[1] * self.u[1] + d[2] * self.u[2]
             self.offset_m = off = [d[i] - along * self.u[i] for i in range(3)]
         elif not self.found:
@@ -211,9 +213,8 @@ class SpiralSearch(ch.Policy):
                 for i in range(3):
                     c.O_dP_EE_d[i] += (new[i] - off[i]) / dt
             self.offset_m = off = new
-        T[0, 3] += off[0]
-        T[1, 3] += off[1]
-        T[2, 3] += off[2]
+        x, y, z = T[:3, 3].tolist()
+        T[:3, 3] = (x + off[0], y + off[1], z + off[2])
 
 
 class Insertion(Skill):
