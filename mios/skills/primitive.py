@@ -97,11 +97,11 @@ class Primitive:
         for pol in self.policies:
             pol.step(p, t, c)
         if self._wrench_d:
-            F_d, axes = c.F_d, c.force_axes
+            F_d, axes = c.F_d.tolist(), c.force_axes.tolist()
             for i in range(6):
                 if F_d[i] != 0.0 and axes[i] == 0.0:
                     return (
-                        f"desired wrench F_d on axis {ch.AXIS_NAMES[i]} ({float(F_d[i]):g}) is not "
+                        f"desired wrench F_d on axis {ch.AXIS_NAMES[i]} ({F_d[i]:g}) is not "
                         f"force-controlled and would fight the position set-point (K = {float(c.K_x[i]):g})"
                     )
         return None
