@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import gc
 import logging
 import multiprocessing
 import signal
@@ -79,6 +80,10 @@ def robot_main(config_wire: JSONDict, conn: Connection, shm_name: str) -> None:
         logs.close()
         return
     runner = daemon.runner
+    # everything built so far lives as long as the process: keep it out of the cyclic GC's
+    # generations, so collections (which hold the GIL) stay short for the loop thread
+    gc.collect()
+    gc.freeze()
 
     def publish(lp: Any) -> None:
         shared.write(
