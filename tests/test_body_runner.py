@@ -167,3 +167,33 @@ def test_robot_time_is_monotonic_across_scene_resets() -> None:
     assert loop.percept.time_s >= t1
     run(loop, 0.1)
     assert loop.percept.time_s > t1 + 0.09
+
+
+class Slow(Busy):
+    """An activity that takes 1.5 ms per cycle: the loop cannot keep its 1 kHz period."""
+
+    name = "slow"
+
+    def cycle(self, p: Percept) -> Command:
+        end = time.perf_counter() + 0.0015
+        while time.perf_counter() < end:
+            pass
+        return self.command
+
+
+def test_a_loop_that_cannot_keep_its_period_gives_up_realtime_priority() -> None:
+    loop = CoreLoop(MujocoBody("table"))
+    rt = LoopRunner(loop, REALTIME)
+    rt.start()
+    time.sleep(0.2)
+    if not rt.realtime_priority:
+        rt.stop()
+        pytest.skip("no permission for SCHED_FIFO on this host")
+    rt.call(lambda: loop.start_activity(Slow()))
+    deadline = time.monotonic() + 5.0
+    while rt.realtime_priority and time.monotonic() < deadline:
+        time.sleep(0.05)
+    dropped = not rt.realtime_priority
+    rt.call(lambda: loop.stop_activity())
+    rt.stop()
+    assert dropped, "the overrunning loop kept SCHED_FIFO"

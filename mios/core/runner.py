@@ -13,6 +13,7 @@ runs between two cycles, and read the latest state through ``LoopRunner.snapshot
 from __future__ import annotations
 
 import collections
+import contextlib
 import logging
 import os
 import threading
@@ -45,6 +46,8 @@ class LoopRunner:
         self.spin_s = spin_s
         self.rt_priority = rt_priority
         self.realtime_priority = False
+        self._overrun_window_start = 0
+        self._overruns_in_window = 0
         self.period_s = loop.body.dt_s
         self._requests: collections.deque[tuple[Callable[[], Any], Future[Any]]] = collections.deque()
         self._thread: threading.Thread | None = None
@@ -127,6 +130,25 @@ class LoopRunner:
         except (PermissionError, OSError) as exc:
             log.warning("core loop runs without real-time priority (%s)", exc)
 
+    def _watch_overruns(self, cycle: int) -> None:
+        """A real-time thread that cannot keep its period would starve the rest of the host (the
+        interface included): after most of a second's cycles overran, give the priority back."""
+        window = 1000
+        if cycle - self._overrun_window_start >= window:
+            self._overrun_window_start = cycle
+            self._overruns_in_window = 0
+        self._overruns_in_window += 1
+        if self._overruns_in_window > window // 2:
+            with contextlib.suppress(PermissionError, OSError):
+                os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
+            self.realtime_priority = False
+            log.error(
+                "core loop overran %d of %d periods: dropped real-time priority so that the host stays "
+                "responsive; this machine is too slow or too loaded for 1 kHz realtime mode",
+                self._overruns_in_window,
+                window,
+            )
+
     def _run(self) -> None:
         if self.mode == REALTIME:
             self._set_realtime_priority()
@@ -150,6 +172,8 @@ class LoopRunner:
             if now > next_t:
                 self.overruns += 1
                 next_t = now  # skip ahead, never burst
+                if self.realtime_priority:
+                    self._watch_overruns(lp.cycles)
             else:
                 rest = next_t - now - self.spin_s
                 if rest > 0:
