@@ -52,7 +52,6 @@ class CartesianImpedance:
         self.h_i = np.zeros(6)  # force-error integral, eq. 2.6
         self._lam_diag = np.ones(6)
         self._cycle = 0
-        self._tmp6 = np.zeros(6)
         self._tmp7 = np.zeros(N_JOINTS)
         self._y6 = np.zeros(6)
 

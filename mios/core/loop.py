@@ -18,12 +18,14 @@ from __future__ import annotations
 import logging
 from dataclasses import dataclass
 
+import numpy as np
+
 from mios.body.protocol import Body
 from mios.control.command import Command
 from mios.control.pipeline import ControllerPipeline
 from mios.core.activity import Activity, HoldPose
 from mios.core.input import InputProcessor
-from mios.core.percept import Percept
+from mios.core.percept import N_JOINTS, Percept
 from mios.model.panda import PandaModel
 from mios.safety.limits import SafetyLimits
 from mios.safety.stage1 import CommandSafety
@@ -61,6 +63,7 @@ class CoreLoop:
         self.activity: Activity = self.idle
         self.fault: Fault | None = None
         self.cycles = 0
+        self._zero_tau = np.zeros(N_JOINTS)  # what a stopped arm is sent (the brakes hold it)
         self.restart()
 
     # --- state -----------------------------------------------------------------------------------
@@ -118,20 +121,20 @@ class CoreLoop:
 
     # --- one cycle -------------------------------------------------------------------------------
     def step(self) -> None:
+        self.cycles += 1
         p = self.percept
         try:
             self.input.update(p)
             if p.body_error is not None and self.fault is None:
                 self.set_fault("body_error", p.body_error)
             if self.fault is not None or p.brakes_locked:
-                self.body.control(self.safety2.out * 0.0)
-                self.cycles += 1
+                self.body.control(self._zero_tau)
                 return
             cmd = self._activity_command(p)
             reason = self.safety1.filter(p, cmd)
             if reason is not None:
                 self.set_fault("invalid_command", reason)
-                self.body.control(self.safety2.out * 0.0)
+                self.body.control(self._zero_tau)
                 return
             tau = self.pipeline.step(p, self.safety1.out)
             reason = self.safety2.filter(p, tau) or self.safety2.reflex(p)
@@ -142,10 +145,9 @@ class CoreLoop:
             log.exception("core loop cycle failed")
             self.set_fault("internal_error", f"{type(exc).__name__}: {exc}")
             try:
-                self.body.control(self.safety2.out * 0.0)
+                self.body.control(self._zero_tau)
             except Exception:
                 log.exception("body refused the stop command")
-        self.cycles += 1
 
     def _activity_command(self, p: Percept) -> Command:
         act = self.activity

@@ -52,28 +52,21 @@ class Percept:
     body_error: str | None = None
     brakes_locked: bool = False
 
-    def copy_into(self, other: Percept) -> None:
-        """Copy every field into ``other`` without allocating."""
+    def copy_into(self, other: Percept, model_terms: bool = True) -> None:
+        """Copy the fields into ``other`` without allocating; ``model_terms=False`` skips M, c, g,
+        J and the J Jᵀ factor (a published state needs only the measured part)."""
         other.time_s = self.time_s
-        for name in (
-            "q",
-            "dq",
-            "tau_J",
-            "tau_ext",
-            "O_T_EE",
-            "O_dP_EE",
-            "O_F_ext",
-            "M",
-            "c",
-            "g",
-            "J",
-            "JJt_L",
-        ):
+        for name in _ALL if model_terms else _MEASURED:
             getattr(other, name)[...] = getattr(self, name)
         other.gripper_width_m = self.gripper_width_m
         other.gripper_grasped = self.gripper_grasped
         other.body_error = self.body_error
         other.brakes_locked = self.brakes_locked
+
+
+_MEASURED = ("q", "dq", "tau_J", "tau_ext", "O_T_EE", "O_dP_EE", "O_F_ext")
+_MODEL = ("M", "c", "g", "J", "JJt_L")
+_ALL = _MEASURED + _MODEL
 
 
 def _t(a: Vec) -> tuple[float, ...]:

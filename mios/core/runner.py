@@ -83,7 +83,7 @@ class LoopRunner:
         """The latest state. The loop only copies its percept into a buffer (a few µs); the
         snapshot is built here, in the reader's thread."""
         with self._lock:
-            self._pub.copy_into(self._read)
+            self._pub.copy_into(self._read, model_terms=False)
             mode, uuid, fault = self._pub_meta
         return StateSnapshot.from_percept(
             self._read, mode, task_uuid=uuid, error=fault, extra=self.extra_state()
@@ -116,7 +116,7 @@ class LoopRunner:
         lp = self.loop
         meta = (lp.mode, getattr(lp.activity, "task_uuid", None), lp.fault.to_dict() if lp.fault else None)
         with self._lock:
-            lp.percept.copy_into(self._pub)
+            lp.percept.copy_into(self._pub, model_terms=False)  # the snapshot's fields only
             self._pub_meta = meta
 
     def _set_realtime_priority(self) -> None:

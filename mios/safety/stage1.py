@@ -38,7 +38,6 @@ class CommandSafety:
         self.dq_step = dq_max * limits.dq_max_scale * dt_s
         self.out = Command()  # the filtered command (output, preallocated)
         self._rv = np.zeros(3)
-        self._p3 = np.zeros(3)
         self._d3 = np.zeros(3)
         self._R3 = np.zeros((3, 3))
         K_max = [limits.K_trans_max] * 3 + [limits.K_rot_max] * 3
@@ -49,8 +48,6 @@ class CommandSafety:
         self._gw_hi = np.array(K_max + F_max + F_max)
         self._gw_lo = np.array([0.0] * 6 + [-f for f in F_max] * 2)
         self._gw_step = np.array(K_step + F_step + F_step)
-        self._gw = np.zeros(18)
-        self._d18 = np.zeros(18)
         self.last_violation: str | None = None
         self.clamped = 0  # number of cycles in which some limit acted (diagnostics)
 

@@ -26,7 +26,6 @@ class TorqueSafety:
         self.tau_reflex = np.array(limits.tau_reflex_Nm)
         self.out = np.zeros(N_JOINTS)
         self._prev = np.zeros(N_JOINTS)
-        self._rep = np.zeros(N_JOINTS)
 
     def initialize(self, tau_now: Vec | None = None) -> None:
         self._prev[:] = 0.0 if tau_now is None else tau_now

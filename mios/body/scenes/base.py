@@ -10,6 +10,7 @@ to the compiled model in place.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 from typing import Any, Protocol
@@ -154,3 +155,14 @@ def pose_col_major(R: np.ndarray, p: np.ndarray) -> tuple[float, ...]:
 
 #: EE orientation pointing straight down (gripper z axis = -z of the base), fingers along y.
 R_DOWN = np.diag([1.0, -1.0, -1.0])
+
+
+@functools.cache
+def ik_down(x: float, y: float, z: float) -> tuple[float, ...]:
+    """Arm configuration (7,) with the TCP at (x, y, z) pointing down (cached: scenes reuse it)."""
+    from mios.model.panda import Q_READY, PandaModel
+
+    T = np.eye(4)
+    T[:3, :3] = R_DOWN
+    T[:3, 3] = [x, y, z]
+    return tuple(float(v) for v in PandaModel().ik(T, Q_READY))

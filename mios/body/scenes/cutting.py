@@ -31,9 +31,9 @@ from mios.body.scenes.base import (
     SceneObjectPose,
     add_box,
     add_table,
+    ik_down,
     pose_col_major,
 )
-from mios.body.scenes.insertion import _ik_down
 
 BOARD_XY = (0.5, 0.0)
 BOARD_HALF = (0.10, 0.08, 0.01)
@@ -99,7 +99,7 @@ class CuttingScene:
     def initial(self, p: dict[str, float]) -> InitialState:
         z = BOARD_TOP_Z + APPROACH_M + EDGE_FROM_TCP + 0.06
         return InitialState(
-            q=_ik_down(START_X, BOARD_XY[1], round(z, 6)), gripper_width_m=0.002, grasped="knife"
+            q=ik_down(START_X, BOARD_XY[1], round(z, 6)), gripper_width_m=0.002, grasped="knife"
         )
 
     def place(

@@ -11,7 +11,6 @@ Object poses are end-effector (TCP) poses: `hole` is the TCP pose with the peg f
 
 from __future__ import annotations
 
-import functools
 import math
 from typing import Any, ClassVar
 
@@ -27,6 +26,7 @@ from mios.body.scenes.base import (
     SceneObjectPose,
     add_box,
     add_table,
+    ik_down,
     pose_col_major,
     quat_mul,
     quat_z,
@@ -135,7 +135,7 @@ class InsertionScene:
 
     def initial(self, p: dict[str, float]) -> InitialState:
         z = p["hole_depth"] + APPROACH_CLEARANCE_M + self.tip_offset(p) + START_HEIGHT_M
-        q = _ik_down(HOLE_XY[0], HOLE_XY[1], round(z, 6))
+        q = ik_down(HOLE_XY[0], HOLE_XY[1], round(z, 6))
         return InitialState(q=q, gripper_width_m=2 * p["peg_radius"], grasped="peg")
 
     def place(
@@ -189,13 +189,3 @@ def _has(model: mujoco.MjModel, geom: str) -> bool:
     except KeyError:
         return False
     return True
-
-
-@functools.cache
-def _ik_down(x: float, y: float, z: float) -> tuple[float, ...]:
-    from mios.model.panda import Q_READY, PandaModel
-
-    T = np.eye(4)
-    T[:3, :3] = R_DOWN
-    T[:3, 3] = [x, y, z]
-    return tuple(float(v) for v in PandaModel().ik(T, Q_READY))

@@ -41,11 +41,11 @@ from mios.body.scenes.base import (
     SceneObjectPose,
     add_box,
     add_table,
+    ik_down,
     pose_col_major,
     quat_mul,
     quat_z,
 )
-from mios.body.scenes.insertion import _ik_down
 
 BOARD_XY = (0.48, 0.0)  # nominal board centre, base frame
 BOARD_HALF = (0.09, 0.22, 0.006)  # board plate half extents, m
@@ -355,7 +355,7 @@ class TaskBoardScene:
         ]
 
     def initial(self, p: dict[str, float]) -> InitialState:
-        q = _ik_down(*START_XYZ)
+        q = ik_down(*START_XYZ)
         return InitialState(q=q, gripper_width_m=0.08, grasped=None)
 
     def place(
