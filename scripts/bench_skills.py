@@ -69,59 +69,71 @@ class FreeSpaceInsert(REG.get("insertion")):  # type: ignore[misc, valid-type]
         return ManipulationGraph([super().graph(p).nodes["insert"]])
 
 
-def time_steps(loop: CoreLoop, n: int) -> np.ndarray:
-    out = np.empty(n)
-    clock = time.perf_counter_ns
-    for k in range(n):
-        t0 = clock()
-        loop.step()
-        out[k] = clock() - t0
-    return out / 1e3
-
-
-def cycle_cost(n: int) -> None:
-    body = MujocoBody("insertion")
-    loop = CoreLoop(body)
-    T0 = loop.percept.O_T_EE.copy()
-    far = T0.copy()
-    far[1, 3] += 0.2
-    move_goal = T0.copy()
-    move_goal[0, 3] += 0.05
-    time_steps(loop, 500)  # warm-up
-    rows: list[tuple[str, np.ndarray, np.ndarray | None]] = [
-        ("bare loop, holding pose", time_steps(loop, n), None)
-    ]
-    skills: list[tuple[str, Skill]] = [
-        (
-            "move (p2p at 1 cm/s)",
-            REG.create("move", {"Goal": move_goal}, {"dX_d": [0.01, 0.1], "t_max_s": 600.0}),
-        ),
-        ("insertion, insert phase", FreeSpaceInsert({"Container": far, "Approach": T0}, {"t_max_s": 600.0})),
-    ]
-    for label, skill in skills:
+def cycle_cost(n: int, chunk: int = 50) -> None:
+    """Bare loop and the loops running a skill, each on its own body, stepped in interleaved
+    chunks of ``chunk`` cycles (round robin) so that slow drifts of the machine (VM steal, CPU
+    frequency) hit all of them alike; medians over ``n`` cycles each."""
+    if not 0 < n <= 9000:
+        raise SystemExit("--cycles must be in 1..9000 (the benchmark skills run for 10 s)")
+    labels = ["bare loop, holding pose", "move (p2p at 1 cm/s)", "insertion, insert phase"]
+    loops: list[CoreLoop] = []
+    inner: list[list[int] | None] = [None]
+    skills: list[Skill] = []
+    for k in range(len(labels)):
+        body = MujocoBody("insertion")
         body.reset(seed=0)
-        loop.restart()
-        inner: list[int] = []
-        loop.start_activity(TimedActivity(skill, inner))
-        steps = time_steps(loop, n)
+        loop = CoreLoop(body)
+        loops.append(loop)
+        T0 = loop.percept.O_T_EE.copy()
+        if k == 1:
+            goal = T0.copy()
+            goal[0, 3] += 0.1  # 10 s at 1 cm/s
+            skills.append(REG.create("move", {"Goal": goal}, {"dX_d": [0.01, 0.1], "t_max_s": 600.0}))
+        elif k == 2:
+            far = T0.copy()
+            far[1, 3] += 0.2
+            params = {"t_max_s": 600.0, "dX_insert": [0.02, 0.2]}  # 10 s to the far goal
+            skills.append(FreeSpaceInsert({"Container": far, "Approach": T0}, params))
+        else:
+            continue
+        out: list[int] = []
+        inner.append(out)
+        loop.start_activity(TimedActivity(skills[-1], out))
+    clock = time.perf_counter_ns
+    steps = [np.empty(n) for _ in loops]
+    for loop in loops:  # warm-up (the skills start, compile paths are touched)
+        for _ in range(200):
+            loop.step()
+    for lst in inner:
+        if lst is not None:
+            lst.clear()
+    for start in range(0, n, chunk):
+        for k, loop in enumerate(loops):
+            out_k = steps[k]
+            for i in range(start, min(n, start + chunk)):
+                t0 = clock()
+                loop.step()
+                out_k[i] = clock() - t0
+    for label, skill in zip(labels[1:], skills, strict=True):
         if skill.finished:
             raise SystemExit(f"benchmark skill {label} ended early: {skill.result}")
-        rows.append((label, steps, np.array(inner[-n:]) / 1e3))
-        body.reset(seed=0)
-        loop.restart()
-    rows.append(("bare loop, holding pose (again)", time_steps(loop, n), None))
-    bare = float(np.median(np.concatenate([rows[0][1], rows[-1][1]])))
-    print(f"Per-cycle cost, {n} cycles each (µs)")
+    bare = float(np.median(steps[0])) / 1e3
+    print(f"Per-cycle cost, {n} cycles each, interleaved in chunks of {chunk} (µs)")
     print(
         f"{'':34s} {'step med':>9s} {'step p99':>9s} {'overhead':>9s} {'cycle med':>10s} {'cycle p99':>10s}"
     )
-    for label, steps, inner_us in rows:
-        med, p99 = np.median(steps), np.percentile(steps, 99)
-        extra = f"{med - bare:9.1f}" if inner_us is not None else f"{'':9s}"
-        cyc = (
-            f"{np.median(inner_us):10.1f} {np.percentile(inner_us, 99):10.1f}" if inner_us is not None else ""
+    for k, label in enumerate(labels):
+        us = steps[k] / 1e3
+        med, p99 = np.median(us), np.percentile(us, 99)
+        lst = inner[k]
+        if lst is None:
+            print(f"{label:34s} {med:9.1f} {p99:9.1f}")
+            continue
+        cyc = np.array(lst) / 1e3
+        print(
+            f"{label:34s} {med:9.1f} {p99:9.1f} {med - bare:9.1f} {np.median(cyc):10.1f} "
+            f"{np.percentile(cyc, 99):10.1f}"
         )
-        print(f"{label:34s} {med:9.1f} {p99:9.1f} {extra} {cyc}")
     print()
 
 

@@ -137,7 +137,7 @@ def test_stop_holds_still_and_stops_queued_tasks(fresh: Rig) -> None:
     far = approach.copy()
     far[:3, 3] += (-0.15, 0.1, 0.15)  # free space, ~25 cm away: a slow motion is still under way
     fresh.memory.set_object({"name": "far", "O_T_OB": list(far.T.ravel())})
-    long_move = {"skill": "move", "objects": {"Goal": "far"}, "parameters": {"dX_d": [0.1, 0.5]}}
+    long_move = {"skill": "move", "objects": {"Goal": "far"}, "parameters": {"dX_d": [0.02, 0.5]}}
     running = fresh.engine.submit([long_move])
     queued = fresh.engine.submit([MOVE_APPROACH], queue=True)
     extra = fresh.engine.submit([MOVE_APPROACH], queue=True)

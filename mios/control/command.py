@@ -71,6 +71,7 @@ class Command:
             object.__setattr__(self, name, view)
             i += a.size
         self._buf = buf
+        self.buffer = buf  # (74,) the flat storage, as the compiled skill kernels take it
 
     def __setattr__(self, name: str, value: object) -> None:
         # assigning an array field writes into its view: the buffer stays the single storage

@@ -5,7 +5,9 @@ is what triggers a state switch). Conditions that refer to a start (timeouts, re
 reset with ``initialize(Ω, t)`` when their state or primitive is entered. Each condition carries a
 stable ``code`` and can say why it fired (``reason``), which becomes a skill's error reason.
 
-``check`` is on the 1 kHz path: it reads a few scalars from Ω and allocates no arrays.
+``check`` is on the 1 kHz path: it reads a few scalars from Ω and allocates no arrays. The common
+conditions are compiled (:mod:`mios.skills.kernels`, ``condition_value``): their ``check`` is
+the kernel on the condition's block, and a skill checks all of them in one call per cycle.
 """
 
 from __future__ import annotations
@@ -16,7 +18,13 @@ from collections.abc import Callable, Sequence
 import numpy as np
 
 from mios.core.percept import Percept, Vec
+from mios.skills import kernels as sk
 from mios.skills.geometry import rotation_angle_between
+from mios.skills.program import Compiled
+
+
+def _kernel_check(c: Compiled, p: Percept, t: float) -> int:
+    return int(sk.condition_value(c.block, 0, p.O_T_EE, p.O_F_ext, 1.0 if p.gripper_grasped else 0.0, t))
 
 
 class Condition:
@@ -93,22 +101,29 @@ class Not(Condition):
         return 1.0 - self.condition.value(p, t)
 
 
-class Timeout(Condition):
+class Timeout(Compiled, Condition):
     """t − t_start > duration_s (t_start = time of ``initialize``)."""
 
     code = "t_max_exceeded"
+    OP = sk.CD_TIMEOUT
+    SIZE = sk.TO_SIZE
 
     def __init__(self, duration_s: float) -> None:
         if not duration_s > 0.0:
             raise ValueError("duration_s must be > 0")
         self.duration_s = float(duration_s)
-        self.t_start_s = 0.0
+        self._init_block()
+        self._pl[sk.TO_DUR] = self.duration_s
+
+    @property
+    def t_start_s(self) -> float:
+        return float(self._pl[sk.TO_T0S])
 
     def initialize(self, p: Percept, t: float) -> None:
-        self.t_start_s = t
+        self._pl[sk.TO_T0S] = t
 
     def check(self, p: Percept, t: float) -> bool:
-        return t - self.t_start_s > self.duration_s
+        return _kernel_check(self, p, t) > 0
 
     def value(self, p: Percept, t: float) -> float:
         return min(1.0, max(0.0, (t - self.t_start_s) / self.duration_s))
@@ -117,13 +132,16 @@ class Timeout(Condition):
         return f"execution time {t - self.t_start_s:.3f} s exceeded t_max = {self.duration_s:g} s"
 
 
-class ForceAbove(Condition):
+class ForceAbove(Compiled, Condition):
     """‖f_ext‖ > threshold_N, or the component along ``direction`` (base frame, unit) if given.
 
     ``moment=True`` uses the moment part [Nm] instead of the force part [N].
     """
 
     code = "force_above"
+    OP = sk.CD_FORCE
+    SIZE = sk.FA_SIZE
+    _below = False
 
     def __init__(
         self,
@@ -144,6 +162,12 @@ class ForceAbove(Condition):
             self.direction = (float(d[0]) / n, float(d[1]) / n, float(d[2]) / n)
         if code is not None:
             self.code = code
+        self._init_block()
+        pl = self._pl
+        pl[sk.FA_THR], pl[sk.FA_OFF], pl[sk.FA_BELOW] = self.threshold, self.offset, float(self._below)
+        if self.direction is not None:
+            pl[sk.FA_HASDIR] = 1.0
+            pl[sk.FA_DIR : sk.FA_DIR + 3] = self.direction
 
     def measure(self, p: Percept) -> float:
         f = p.O_F_ext
@@ -155,7 +179,7 @@ class ForceAbove(Condition):
         return fx * dx + fy * dy + fz * dz
 
     def check(self, p: Percept, t: float) -> bool:
-        return self.measure(p) > self.threshold
+        return _kernel_check(self, p, t) > 0
 
     def reason(self, p: Percept, t: float) -> str:
         what = "|f_ext|" if self.direction is None else "f_ext along the contact direction"
@@ -166,18 +190,19 @@ class ForceAbove(Condition):
 
 class ForceBelow(ForceAbove):
     code = "force_below"
-
-    def check(self, p: Percept, t: float) -> bool:
-        return self.measure(p) < self.threshold
+    _below = True
 
     def reason(self, p: Percept, t: float) -> str:
         return f"force {self.measure(p):.2f} {self.unit} < {self.threshold:g} {self.unit}"
 
 
-class InsideROI(Condition):
+class InsideROI(Compiled, Condition):
     """T_EE ∈ ROI: the end-effector position inside an axis-aligned box in the base frame."""
 
     code = "inside_roi"
+    OP = sk.CD_ROI
+    SIZE = sk.RO_SIZE
+    _outside = False
 
     def __init__(self, lo_m: Sequence[float], hi_m: Sequence[float]) -> None:
         lo = tuple(float(x) for x in lo_m)
@@ -185,36 +210,36 @@ class InsideROI(Condition):
         if len(lo) != 3 or len(hi) != 3 or any(a > b for a, b in zip(lo, hi, strict=True)):
             raise ValueError("ROI bounds must be two 3-vectors with lo <= hi")
         self.lo_m, self.hi_m = lo, hi
+        self._init_block()
+        self._pl[sk.RO_LO : sk.RO_LO + 3], self._pl[sk.RO_HI : sk.RO_HI + 3] = lo, hi
+        self._pl[sk.RO_OUT] = float(self._outside)
 
     def check(self, p: Percept, t: float) -> bool:
-        T = p.O_T_EE
-        lo, hi = self.lo_m, self.hi_m
-        return (
-            lo[0] <= float(T[0, 3]) <= hi[0]
-            and lo[1] <= float(T[1, 3]) <= hi[1]
-            and lo[2] <= float(T[2, 3]) <= hi[2]
-        )
+        return _kernel_check(self, p, t) > 0
 
     def reason(self, p: Percept, t: float) -> str:
         x, y, z = (float(v) for v in p.O_T_EE[:3, 3])
-        state = "inside" if self.check(p, t) else "outside"
+        inside = all(lo <= v <= hi for lo, v, hi in zip(self.lo_m, (x, y, z), self.hi_m, strict=True))
+        state = "inside" if inside else "outside"
         return f"end effector at ({x:.3f}, {y:.3f}, {z:.3f}) m is {state} the ROI {self.lo_m}..{self.hi_m} m"
 
 
 class OutsideROI(InsideROI):
     code = "roi_left"
-
-    def check(self, p: Percept, t: float) -> bool:
-        return not InsideROI.check(self, p, t)
+    _outside = True
 
 
-class PoseReached(Condition):
+class PoseReached(Compiled, Condition):
     """T_EE ∈ U(T_target): per-axis position tolerances in the target frame and an angle tolerance.
 
-    ``target`` is a (4,4) array read on every check (a skill may update it in place).
+    ``target`` is a (4,4) array. A read-only target (an object pose) is copied into the block
+    once; a writeable one is re-read on every check (a skill may update it in place) and is then
+    not fused into the skill's condition program.
     """
 
     code = "pose_reached"
+    OP = sk.CD_POSE
+    SIZE = sk.PR_SIZE
 
     def __init__(self, target: Vec, tol_m: Sequence[float] | float, tol_rad: float = math.inf) -> None:
         if target.shape != (4, 4):
@@ -223,8 +248,33 @@ class PoseReached(Condition):
         tol = (float(tol_m),) * 3 if isinstance(tol_m, int | float) else tuple(float(x) for x in tol_m)
         if len(tol) != 3 or any(not x >= 0.0 for x in tol):
             raise ValueError("tol_m must be >= 0 (scalar or 3-vector)")
+        self.fusable = not target.flags.writeable
+        self._init_block()
         self.tol_m = tol
         self.tol_rad = float(tol_rad)
+        self._load_target()
+
+    @property
+    def tol_m(self) -> tuple[float, float, float]:
+        """Position tolerances (3,) along the target frame's axes (m)."""
+        x, y, z = self._pl[sk.PR_TOL : sk.PR_TOL + 3].tolist()
+        return (x, y, z)
+
+    @tol_m.setter
+    def tol_m(self, tol: Sequence[float]) -> None:
+        self._pl[sk.PR_TOL : sk.PR_TOL + 3] = tol
+
+    @property
+    def tol_rad(self) -> float:
+        """Angle tolerance (rad; inf: orientation not checked)."""
+        return float(self._pl[sk.PR_TOLRAD])
+
+    @tol_rad.setter
+    def tol_rad(self, tol: float) -> None:
+        self._pl[sk.PR_TOLRAD] = tol
+
+    def _load_target(self) -> None:
+        self._pl[sk.PR_TARGET : sk.PR_TARGET + 12] = self.target[:3].ravel()
 
     def error_in_target(self, p: Percept) -> tuple[float, float, float]:
         """EE position relative to the target, in the target frame (m)."""
@@ -238,13 +288,12 @@ class PoseReached(Condition):
         )
 
     def check(self, p: Percept, t: float) -> bool:
-        ex, ey, ez = self.error_in_target(p)
-        tol = self.tol_m
-        if abs(ex) > tol[0] or abs(ey) > tol[1] or abs(ez) > tol[2]:
-            return False
-        if self.tol_rad == math.inf:
-            return True
-        return rotation_angle_between(p.O_T_EE[:3, :3], self.target[:3, :3]) <= self.tol_rad
+        if self.fusable is False:
+            self._load_target()
+        return _kernel_check(self, p, t) > 0
+
+    def angle_error(self, p: Percept) -> float:
+        return rotation_angle_between(p.O_T_EE[:3, :3], self.target[:3, :3])
 
     def value(self, p: Percept, t: float) -> float:
         """Graded: 1 inside the tolerance box, falling off linearly to 0 at 10× the tolerance."""
@@ -257,13 +306,15 @@ class PoseReached(Condition):
         return f"pose error in target frame ({e[0]:.4f}, {e[1]:.4f}, {e[2]:.4f}) m within {self.tol_m} m"
 
 
-class DepthReached(Condition):
+class DepthReached(Compiled, Condition):
     """(p_EE − p_ref) · axis ≥ depth_m: progress along a base-frame unit ``axis`` from ``origin``.
 
     With ``origin`` None the EE position at ``initialize`` is the origin (relative depth).
     """
 
     code = "depth_reached"
+    OP = sk.CD_DEPTH
+    SIZE = sk.DR_SIZE
 
     def __init__(self, axis: Sequence[float], depth_m: float, origin: Sequence[float] | None = None) -> None:
         a = np.asarray(axis, dtype=np.float64)
@@ -277,10 +328,14 @@ class DepthReached(Condition):
         if len(o) != 3:
             raise ValueError("origin must be a 3-vector")
         self.origin_m: tuple[float, ...] = o
+        self._init_block()
+        self._pl[sk.DR_AXIS : sk.DR_AXIS + 3], self._pl[sk.DR_DEPTH] = self.axis, self.depth_m
+        self._pl[sk.DR_ORIGIN : sk.DR_ORIGIN + 3] = o
 
     def initialize(self, p: Percept, t: float) -> None:
         if not self.fixed_origin:
             self.origin_m = (float(p.O_T_EE[0, 3]), float(p.O_T_EE[1, 3]), float(p.O_T_EE[2, 3]))
+            self._pl[sk.DR_ORIGIN : sk.DR_ORIGIN + 3] = self.origin_m
 
     def depth(self, p: Percept) -> float:
         T, o, a = p.O_T_EE, self.origin_m, self.axis
@@ -289,16 +344,21 @@ class DepthReached(Condition):
         )
 
     def check(self, p: Percept, t: float) -> bool:
-        return self.depth(p) >= self.depth_m
+        return _kernel_check(self, p, t) > 0
 
     def reason(self, p: Percept, t: float) -> str:
         return f"depth {self.depth(p):.4f} m >= {self.depth_m:g} m"
 
 
-class Grasped(Condition):
+class Grasped(Compiled, Condition):
     """The gripper reports a grasped object."""
 
     code = "grasped"
+    OP = sk.CD_GRASPED
+    SIZE = 0
+
+    def __init__(self) -> None:
+        self._init_block()
 
     def check(self, p: Percept, t: float) -> bool:
         return bool(p.gripper_grasped)
@@ -307,8 +367,13 @@ class Grasped(Condition):
         return "gripper holds an object" if p.gripper_grasped else "gripper holds no object"
 
 
-class ObjectLost(Condition):
+class ObjectLost(Compiled, Condition):
     code = "object_lost"
+    OP = sk.CD_LOST
+    SIZE = 0
+
+    def __init__(self) -> None:
+        self._init_block()
 
     def check(self, p: Percept, t: float) -> bool:
         return not p.gripper_grasped
@@ -322,7 +387,7 @@ def default_preconditions(roi_lo_m: Sequence[float], roi_hi_m: Sequence[float]) 
     return [InsideROI(roi_lo_m, roi_hi_m)]
 
 
-class DefaultErrors(Condition):
+class DefaultErrors(Compiled, Condition):
     """C_err,0 = {‖f_ext‖ > f_max, ‖m_ext‖ > m_max, T_EE ∉ ROI, t > t_max} (thesis §3.1), fused.
 
     One condition evaluated in one pass (it runs every cycle of every skill); after a true
@@ -331,6 +396,8 @@ class DefaultErrors(Condition):
     """
 
     code = "f_max_exceeded"
+    OP = sk.CD_DEFAULT
+    SIZE = sk.DE_SIZE
 
     def __init__(
         self,
@@ -344,30 +411,24 @@ class DefaultErrors(Condition):
         self.moment = ForceAbove(m_max_Nm, moment=True, code="f_max_exceeded")
         self.roi = OutsideROI(roi_lo_m, roi_hi_m)
         self.timeout = Timeout(t_max_s)
-        self._f2 = float(f_max_N) ** 2
-        self._m2 = float(m_max_Nm) ** 2
-        self._lo, self._hi = self.roi.lo_m, self.roi.hi_m
+        self._parts: tuple[Condition, ...] = (self.force, self.moment, self.roi, self.timeout)
         self._fired: Condition = self.force
+        self._init_block()
+        pl = self._pl
+        pl[sk.DE_F2], pl[sk.DE_M2] = float(f_max_N) ** 2, float(m_max_Nm) ** 2
+        pl[sk.DE_LO : sk.DE_LO + 3], pl[sk.DE_HI : sk.DE_HI + 3] = self.roi.lo_m, self.roi.hi_m
+        pl[sk.DE_TMAX] = self.timeout.duration_s
 
     def initialize(self, p: Percept, t: float) -> None:
         self.timeout.initialize(p, t)
+        self._pl[sk.DE_T0S] = t
 
     def check(self, p: Percept, t: float) -> bool:
-        fx, fy, fz, mx, my, mz = p.O_F_ext.tolist()
-        x, y, z = p.O_T_EE[:3, 3].tolist()
-        lo, hi = self._lo, self._hi
-        if fx * fx + fy * fy + fz * fz > self._f2:
-            fired: Condition = self.force
-        elif mx * mx + my * my + mz * mz > self._m2:
-            fired = self.moment
-        elif not (lo[0] <= x <= hi[0] and lo[1] <= y <= hi[1] and lo[2] <= z <= hi[2]):
-            fired = self.roi
-        elif t - self.timeout.t_start_s > self.timeout.duration_s:
-            fired = self.timeout
-        else:
+        part = _kernel_check(self, p, t)  # 1 force, 2 moment, 3 ROI, 4 time-out (first that fired)
+        if part == 0:
             return False
-        self._fired = fired
-        self.code = fired.code
+        self._fired = self._parts[part - 1]
+        self.code = self._fired.code
         return True
 
     def reason(self, p: Percept, t: float) -> str:

@@ -8,6 +8,8 @@ axis) and both parts arrive together. ``JointMotion`` plans all seven joints syn
 
 The trajectory is computed once in ``initialize``; ``step`` evaluates it at t − t_start, so the
 motion is a pure function of time and arrives exactly (the goal is written verbatim at the end).
+``CartesianMotion`` is compiled (:mod:`mios.skills.kernels`): ``initialize`` copies ruckig's
+constant-jerk profiles into the policy's block and the kernel evaluates them each cycle.
 """
 
 from __future__ import annotations
@@ -18,13 +20,14 @@ from collections.abc import Callable
 import numpy as np
 from ruckig import InputParameter, Result, Ruckig, Trajectory
 
-from mios.control import kernels
 from mios.control.command import CARTESIAN, JOINT, Command
 from mios.core.percept import N_JOINTS, Percept, Vec
 from mios.errors import SkillError
+from mios.skills import kernels as sk
 from mios.skills import policy as ch
 from mios.skills.geometry import rotvec_from_matrix
 from mios.skills.policy import FloatSeq
+from mios.skills.program import Compiled
 
 GoalPose = Vec | Callable[[Percept], Vec]  # (4,4) O_T_EE goal, or computed from Ω at initialize
 
@@ -36,7 +39,22 @@ def _limits(values: FloatSeq, n: int, what: str) -> list[float]:
     return out
 
 
-class CartesianMotion(ch.Policy):
+def _copy_profile(prof: object, out: Vec) -> None:
+    """A ruckig 1-DoF profile into ``out`` (38,): phase end times (7), p, v, a (8 each), j (7)."""
+    t, pr = prof.t, prof  # type: ignore[attr-defined]
+    if pr.brake.duration > 0.0 or pr.accel.duration > 0.0:  # type: ignore[attr-defined]
+        raise SkillError("unexpected ruckig brake profile for a motion that starts at rest")
+    acc = 0.0
+    for i in range(7):
+        acc += float(t[i])
+        out[i] = acc
+    out[7:15] = pr.p  # type: ignore[attr-defined]
+    out[15:23] = pr.v  # type: ignore[attr-defined]
+    out[23:31] = pr.a  # type: ignore[attr-defined]
+    out[31:38] = pr.j  # type: ignore[attr-defined]
+
+
+class CartesianMotion(Compiled, ch.Policy):
     """p2p motion of O_T_EE_d from the measured pose at ``initialize`` to ``goal``.
 
     Limits are [translational, rotational]: v_max = (m/s, rad/s), a_max = (m/s², rad/s²),
@@ -62,20 +80,16 @@ class CartesianMotion(ch.Policy):
         self._u = (0.0, 0.0, 0.0)  # unit direction of travel, base frame
         self._k_EE = (0.0, 0.0, 1.0)  # rotation axis in the start EE frame
         self._k_O = (0.0, 0.0, 1.0)  # rotation axis in the base frame
-        # Rodrigues terms and directions as arrays for the compiled per-cycle step
-        self._R0 = np.eye(3)  # (3,3)
-        self._A = np.zeros((3, 3))  # (3,3) R0 [k]x
-        self._B = np.zeros((3, 3))  # (3,3) R0 [k]x²
-        self._u_arr = np.zeros(3)
-        self._kO_arr = np.zeros(3)
         self._otg = Ruckig(2)
         self._inp = InputParameter(2)
         self._traj = Trajectory(2)
         self.duration_s = 0.0
         self.distance_m = 0.0
         self.angle_rad = 0.0
-        self._done = False
-        self._rot_written = False
+        self._init_block()
+
+    OP = sk.OP_CART
+    SIZE = sk.CM_SIZE
 
     def initialize(self, p: Percept, t: float) -> None:
         super().initialize(p, t)
@@ -103,11 +117,6 @@ class CartesianMotion(ch.Policy):
         # R(φ) = R0 exp(φ[k]x) = R0 + sin φ · R0[k]x + (1 − cos φ) · R0[k]x² (Rodrigues), precomputed
         kx, ky, kz = self._k_EE
         K = np.array(((0.0, -kz, ky), (kz, 0.0, -kx), (-ky, kx, 0.0)))
-        self._R0[...] = R0
-        self._A[...] = R0 @ K
-        self._B[...] = R0 @ K @ K
-        self._u_arr[:] = self._u
-        self._kO_arr[:] = self._k_O
         inp = self._inp
         inp.current_position = [0.0, 0.0]
         inp.current_velocity = [0.0, 0.0]
@@ -122,30 +131,32 @@ class CartesianMotion(ch.Policy):
         if result not in (Result.Working, Result.Finished):
             raise SkillError(f"{self.name}: trajectory generation failed ({result})")
         self.duration_s = float(self._traj.duration)
-        self._done = False
-        self._rot_written = False
+        pl = self._pl
+        pl[sk.CM_T0S], pl[sk.CM_DUR] = t, self.duration_s
+        pl[sk.CM_ROT] = 1.0 if self.angle_rad > 0.0 else 0.0
+        pl[sk.CM_DONE] = pl[sk.CM_ROTW] = 0.0
+        pl[sk.CM_T0 : sk.CM_T0 + 16] = self._O_T_0.ravel()
+        pl[sk.CM_U : sk.CM_U + 3] = self._u
+        pl[sk.CM_KO : sk.CM_KO + 3] = self._k_O
+        pl[sk.CM_R0 : sk.CM_R0 + 9] = R0.ravel()
+        pl[sk.CM_A : sk.CM_A + 9] = (R0 @ K).ravel()  # Rodrigues terms R0 [k]x, R0 [k]x²
+        pl[sk.CM_B : sk.CM_B + 9] = (R0 @ K @ K).ravel()
+        pl[sk.CM_GOAL : sk.CM_GOAL + 16] = self.O_T_goal.ravel()
+        for k, prof in enumerate(self._traj.profiles[0]):
+            _copy_profile(prof, pl[sk.CM_PROF + k * sk.PROF_SIZE : sk.CM_PROF + (k + 1) * sk.PROF_SIZE])
 
     def step(self, p: Percept, t: float, c: Command) -> None:
         if c.mode != CARTESIAN:
             c.mode = CARTESIAN
-        tau = t - self.t_start_s
-        if tau >= self.duration_s:
-            c.O_T_EE_d[...] = self.O_T_goal
-            c.O_dP_EE_d.fill(0.0)
-            self._done = True
-            return
-        (s, phi), (ds, dphi), _ = self._traj.at_time(tau)
-        rotate = self.angle_rad > 0.0
-        if not rotate and not self._rot_written:
-            c.O_T_EE_d[:3, :3] = self._O_T_0[:3, :3]
-        self._rot_written = not rotate
-        kernels.straight_line_pose(
-            self._O_T_0, self._u_arr, s, ds, phi, dphi, self._R0, self._A, self._B, self._kO_arr,
-            rotate, c.O_T_EE_d, c.O_dP_EE_d,
-        )  # fmt: skip
+        sk.program_step(self.block, p.O_T_EE, p.O_F_ext, t, c.buffer)
 
     def done(self, p: Percept, t: float) -> bool:
-        return self._done or t - self.t_start_s >= self.duration_s
+        return bool(sk.program_done(self.block, t))
+
+    def at(self, t: float) -> tuple[tuple[float, float], tuple[float, float]]:
+        """Path coordinates ((s, φ), (ṡ, φ̇)) at time t from ruckig itself (for checking the kernel)."""
+        (s, phi), (ds, dphi), _ = self._traj.at_time(max(0.0, t - self.t_start_s))
+        return (s, phi), (ds, dphi)
 
     def remaining_s(self, t: float) -> float:
         return max(0.0, self.duration_s - (t - self.t_start_s))

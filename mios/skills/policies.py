@@ -13,10 +13,11 @@ import numpy as np
 
 from mios.control.command import CARTESIAN, Command, GripperRequest
 from mios.core.percept import Percept
+from mios.skills import kernels as sk
 from mios.skills import policy as ch
-from mios.skills.geometry import matrix_from_rotvec
 from mios.skills.motion import CartesianMotion, JointMotion
 from mios.skills.policy import FloatSeq, Policy
+from mios.skills.program import Compiled
 from mios.skills.wiggle import LissajousTwist, LissajousWrench
 
 __all__ = [
@@ -34,12 +35,16 @@ __all__ = [
 ]
 
 
-class TwistMotion(Policy):
+class TwistMotion(Compiled, Policy):
     """Twist generator: moves the pose set-point with the twist ``twist`` (6,) [m/s, rad/s], base frame.
 
     The speed ramps up with ``a_max`` (m/s², applied to the twist's norm) from rest. It integrates
     from the measured pose at ``initialize``; ``max_travel_m`` > 0 ends it after that distance.
+    The set-point is T0 advanced by twist · ∫scale dt (compiled: ``kernels.twist_step``).
     """
+
+    OP = sk.OP_TWIST
+    SIZE = sk.TW_SIZE
 
     def __init__(
         self,
@@ -58,62 +63,35 @@ class TwistMotion(Policy):
         self.a_max = float(a_max)
         self.max_travel_m = float(max_travel_m)
         self.claims = {ch.POSE: ch.ALL_AXES}
-        self._speed = math.sqrt(sum(x * x for x in tw[:3])) or math.sqrt(sum(x * x for x in tw[3:]))
-        self._T0 = np.eye(4)  # (4,4)
-        self._R_off = np.eye(3)
-        self._R = np.eye(3)
-        self.travel_m = 0.0  # distance along the twist's translation so far
-        self._progress = 0.0  # ∫ scale dt, s: the set-point is T0 advanced by twist * progress
-        self._t_prev = 0.0
-        self._frozen = False
+        self._init_block()
+        pl = self._pl
+        pl[sk.TW_SPEED] = math.sqrt(sum(x * x for x in tw[:3])) or math.sqrt(sum(x * x for x in tw[3:]))
+        pl[sk.TW_AMAX], pl[sk.TW_MAXTR] = self.a_max, self.max_travel_m
+        pl[sk.TW_TWIST : sk.TW_TWIST + 6] = tw
 
     def initialize(self, p: Percept, t: float) -> None:
         super().initialize(p, t)
-        self._T0[...] = p.O_T_EE
-        self.travel_m = 0.0
-        self._progress = 0.0
-        self._t_prev = t
-        self._frozen = False
+        pl = self._pl
+        pl[sk.TW_T0 : sk.TW_T0 + 16] = p.O_T_EE.ravel()
+        pl[sk.TW_T0S] = pl[sk.TW_TPREV] = t
+        pl[sk.TW_PROG] = pl[sk.TW_TRAVEL] = pl[sk.TW_FROZEN] = pl[sk.TW_CONTACT] = 0.0
 
-    def _scale(self, t: float) -> float:
-        """Fraction of the nominal twist at time t (acceleration ramp from rest)."""
-        if self._speed <= 0.0:
-            return 1.0
-        return min(1.0, self.a_max * (t - self.t_start_s) / self._speed)
+    @property
+    def travel_m(self) -> float:
+        """Distance along the twist's translation so far (m)."""
+        return float(self._pl[sk.TW_TRAVEL])
 
     def freeze(self) -> None:
         """Stop advancing the set-point (it stays where it is)."""
-        self._frozen = True
+        self._pl[sk.TW_FROZEN] = 1.0
 
     def step(self, p: Percept, t: float, c: Command) -> None:
-        c.mode = CARTESIAN
-        dt = t - self._t_prev
-        self._t_prev = t
-        scale = 0.0 if self._frozen else self._scale(t)
-        if dt > 0.0:
-            self._progress += scale * dt
-        tw, s, T0, T = self.twist, self._progress, self._T0, c.O_T_EE_d
-        self.travel_m = s * math.sqrt(tw[0] * tw[0] + tw[1] * tw[1] + tw[2] * tw[2])
-        T[0, 3] = float(T0[0, 3]) + tw[0] * s
-        T[1, 3] = float(T0[1, 3]) + tw[1] * s
-        T[2, 3] = float(T0[2, 3]) + tw[2] * s
-        if tw[3] != 0.0 or tw[4] != 0.0 or tw[5] != 0.0:
-            matrix_from_rotvec(tw[3] * s, tw[4] * s, tw[5] * s, self._R_off)
-            np.matmul(self._R_off, T0[:3, :3], out=self._R)
-            T[:3, :3] = self._R
-        else:
-            T[:3, :3] = T0[:3, :3]
-        c.O_dP_EE_d[...] = (
-            tw[0] * scale,
-            tw[1] * scale,
-            tw[2] * scale,
-            tw[3] * scale,
-            tw[4] * scale,
-            tw[5] * scale,
-        )
+        if c.mode != CARTESIAN:
+            c.mode = CARTESIAN
+        sk.program_step(self.block, p.O_T_EE, p.O_F_ext, t, c.buffer)
 
     def done(self, p: Percept, t: float) -> bool:
-        return self.max_travel_m > 0.0 and self.travel_m >= self.max_travel_m
+        return bool(sk.program_done(self.block, t))
 
 
 class MoveUntilContact(TwistMotion):
@@ -143,29 +121,21 @@ class MoveUntilContact(TwistMotion):
         super().__init__((*(u * speed_mps), 0.0, 0.0, 0.0), a_max=a_max, max_travel_m=max_travel_m, name=name)
         self.direction = (float(u[0]), float(u[1]), float(u[2]))
         self.f_contact_N = float(f_contact_N)
-        self.contact = False
+        pl = self._pl
+        pl[sk.TW_MUC], pl[sk.TW_FC] = 1.0, self.f_contact_N
+        pl[sk.TW_DIR : sk.TW_DIR + 3] = self.direction
 
-    def initialize(self, p: Percept, t: float) -> None:
-        super().initialize(p, t)
-        self.contact = False
+    @property
+    def contact(self) -> bool:
+        """Latched: the contact force exceeded f_contact_N."""
+        return bool(self._pl[sk.TW_CONTACT] != 0.0)
 
     def contact_force(self, p: Percept) -> float:
         f, u = p.O_F_ext, self.direction
         return float(f[0]) * u[0] + float(f[1]) * u[1] + float(f[2]) * u[2]
 
-    def step(self, p: Percept, t: float, c: Command) -> None:
-        if not self.contact and self.contact_force(p) > self.f_contact_N:
-            self.contact = True
-            self.freeze()
-        if self.travel_m >= self.max_travel_m:
-            self.freeze()
-        super().step(p, t, c)
 
-    def done(self, p: Percept, t: float) -> bool:
-        return self.contact or self.travel_m >= self.max_travel_m
-
-
-class ConstantWrench(Policy):
+class ConstantWrench(Compiled, Policy):
     """Adds a constant wrench (6,) [N, Nm] on the environment, base frame.
 
     Feed-forward (F_ff, superposed on the impedance, eq. 2.5 f_ff) by default; with
@@ -185,6 +155,12 @@ class ConstantWrench(Policy):
             if force_controlled
             else {ch.WRENCH_FF: self.axes}
         )
+        self._init_block()
+        self._pl[sk.CW_FC] = 1.0 if force_controlled else 0.0
+        self._pl[sk.CW_W : sk.CW_W + 6] = w
+
+    OP = sk.OP_WRENCH
+    SIZE = sk.CW_SIZE
 
     def configure(self, c: Command) -> None:
         if self.force_controlled:
@@ -192,13 +168,14 @@ class ConstantWrench(Policy):
                 c.force_axes[i] = 1.0
 
     def step(self, p: Percept, t: float, c: Command) -> None:
-        F = c.F_d if self.force_controlled else c.F_ff
-        for i in self.axes:
-            F[i] += self.wrench[i]
+        sk.program_step(self.block, p.O_T_EE, p.O_F_ext, t, c.buffer)
 
 
-class Stiffness(Policy):
+class Stiffness(Compiled, Policy):
     """Sets the Cartesian stiffness K_x (6,) [N/m, Nm/rad] while the primitive is active."""
+
+    OP = sk.OP_STIFF
+    SIZE = sk.ST_SIZE
 
     def __init__(self, K_x: FloatSeq, name: str | None = None) -> None:
         super().__init__(name)
@@ -207,6 +184,8 @@ class Stiffness(Policy):
             raise ValueError("K_x must be 6 finite numbers >= 0")
         self.K_x = k
         self.claims = {ch.STIFFNESS: ch.ALL_AXES}
+        self._init_block()
+        self._pl[:] = k
 
     def configure(self, c: Command) -> None:
         c.K_x[...] = self.K_x

@@ -11,6 +11,10 @@ contradict (Alg. 3, CheckCommands):
 A contradiction makes ``get_command`` return the reason; the skill then stops (C.stop) in s_e.
 Channels nobody writes keep the default PA (eq. 3.3): the pose set-point held where it was when
 the primitive was entered, zero twist and wrench, no gripper request.
+
+Policies with a compiled form (:mod:`mios.skills.program`) that follow each other in the step
+order run as one program; a primitive made only of such policies runs its whole cycle —
+resetting the additive channels, stepping, the F_d check — in one kernel call.
 """
 
 from __future__ import annotations
@@ -23,9 +27,13 @@ import numpy as np
 
 from mios.control.command import CARTESIAN, JOINT, Command
 from mios.core.percept import Percept
+from mios.skills import kernels as sk
 from mios.skills import policy as ch
 from mios.skills.conditions import Condition
 from mios.skills.policy import Policy
+from mios.skills.program import PolicyProgram, compilable
+
+Segment = Policy | PolicyProgram  # what get_command steps: a Python policy or a compiled run
 
 
 def find_conflict(policies: Sequence[Policy]) -> str | None:
@@ -65,6 +73,37 @@ class Primitive:
         self._wrench_d = any(ch.WRENCH_D in c for c in claims)
         self._hold = np.eye(4)  # (4,4) pose set-point held by the default PA
         self.t_start_s = 0.0
+        self.segments = self._segments()
+        # one kernel for the whole cycle when every policy is compiled (flags: kernels.primitive_step)
+        only = self.segments[0] if len(self.segments) == 1 else None
+        self._program = only if isinstance(only, PolicyProgram) else None
+        self._flags = (
+            (1 if self._wrench else 0)
+            | (2 if self._offsets_pose and not self._writes_pose else 0)
+            | (4 if self._wrench_d else 0)
+        )
+        self._sets_cartesian = self._writes_pose and not self._writes_joint
+
+    def _segments(self) -> list[Segment]:
+        """The step order as runs of compiled policies (one program each) and Python policies."""
+        out: list[Segment] = []
+        run: list[Policy] = []
+        for pol in self.policies:
+            if compilable(pol):
+                run.append(pol)
+                continue
+            if run:
+                out.append(PolicyProgram(run))
+                run = []
+            out.append(pol)
+        if run:
+            out.append(PolicyProgram(run))
+        return out
+
+    @property
+    def compiled(self) -> bool:
+        """True if the primitive's cycle runs as a single kernel call."""
+        return self._program is not None
 
     def initialize(self, p: Percept, t: float, c: Command) -> None:
         """Enter the primitive: reset C to the default PA, then let the policies configure it."""
@@ -88,26 +127,39 @@ class Primitive:
         """Write this cycle's command into ``c``; return a contradiction reason or None."""
         if self.conflict is not None:
             return self.conflict
+        prog = self._program
+        if prog is not None:
+            if self._sets_cartesian and c.mode != CARTESIAN:
+                c.mode = CARTESIAN
+            axis = sk.primitive_step(prog.P, p.O_T_EE, p.O_F_ext, t, c.buffer, self._hold, self._flags)
+            return None if axis < 0 else self._contradiction(axis, c)
         if self._wrench:
             c.F_ff.fill(0.0)
             c.F_d.fill(0.0)
         if self._offsets_pose and not self._writes_pose:
             c.O_T_EE_d[...] = self._hold
             c.O_dP_EE_d.fill(0.0)
-        for pol in self.policies:
-            pol.step(p, t, c)
+        for seg in self.segments:
+            seg.step(p, t, c)
         if self._wrench_d:
             F_d, axes = c.F_d.tolist(), c.force_axes.tolist()
             for i in range(6):
                 if F_d[i] != 0.0 and axes[i] == 0.0:
-                    return (
-                        f"desired wrench F_d on axis {ch.AXIS_NAMES[i]} ({F_d[i]:g}) is not "
-                        f"force-controlled and would fight the position set-point (K = {float(c.K_x[i]):g})"
-                    )
+                    return self._contradiction(i, c)
         return None
 
+    @staticmethod
+    def _contradiction(i: int, c: Command) -> str:
+        return (
+            f"desired wrench F_d on axis {ch.AXIS_NAMES[i]} ({float(c.F_d[i]):g}) is not "
+            f"force-controlled and would fight the position set-point (K = {float(c.K_x[i]):g})"
+        )
+
     def done(self, p: Percept, t: float) -> bool:
-        return all(pol.done(p, t) for pol in self.policies)
+        prog = self._program
+        if prog is not None:
+            return bool(sk.program_done(prog.P, t))
+        return all(seg.done(p, t) for seg in self.segments)
 
     def __repr__(self) -> str:
         return f"<Primitive {self.name} {list(self.policies)}>"

@@ -117,6 +117,11 @@ class CostAccumulator:
         self._s = np.zeros(6)  # [t_first, t_prev, ∫‖f‖dt, max ‖f‖, ∫‖τ‖dt, max ‖τ‖]
         self.reset(0.0)
 
+    @property
+    def state(self) -> np.ndarray:
+        """(6,) the accumulator array (updated in place by the compiled skill checks)."""
+        return self._s
+
     def reset(self, t: float) -> None:
         self._s[:] = (t, t, 0.0, 0.0, 0.0, 0.0)
 

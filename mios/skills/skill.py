@@ -29,10 +29,12 @@ from typing import Any, ClassVar
 from mios.control.command import Command
 from mios.core.percept import Percept, Vec
 from mios.errors import SkillError, ValidationError
+from mios.skills import kernels as sk
 from mios.skills.conditions import Condition, default_error_conditions, default_preconditions
 from mios.skills.geometry import check_pose, position_distance, rotation_angle_between
 from mios.skills.parameters import ParameterSet, ParamSpec, describe_specs
 from mios.skills.primitive import ManipulationGraph, Primitive
+from mios.skills.program import ConditionProgram
 from mios.skills.result import S0, S1, S_PI, SE, CostAccumulator, ErrorReason, SkillResult, check_weights
 
 # Parameters every skill has: the default conditions' limits and the impedance (table 4.6 K).
@@ -145,6 +147,7 @@ class Skill:
         self._pre: list[Condition] = []
         self._err: list[Condition] = []
         self._suc: list[Condition] = []
+        self._checks = ConditionProgram([], [])
         self._visited: list[str] = []
         self._costs = CostAccumulator()
         self._t_start = 0.0
@@ -203,6 +206,7 @@ class Skill:
             prm.scalar("f_max_N"), prm.scalar("m_max_Nm"), roi_lo, roi_hi, prm.scalar("t_max_s")
         ) + self.error_conditions(p)
         self._suc = self.success_conditions(p)
+        self._checks = ConditionProgram(self._err, self._suc)  # error + success checks, one call
         self._graph = self.graph(p)
         for cond in (*self._pre, *self._err, *self._suc):
             cond.initialize(p, t)
@@ -214,48 +218,48 @@ class Skill:
     def cycle(self, p: Percept) -> Command:
         """One skill cycle: returns the command for this Ω (the skill's own, reused buffer)."""
         c = self.command
-        if self.state == S1 or self.state == SE:
-            return c
+        state = self.state
+        if state != S_PI:
+            if state in (S1, SE):
+                return c
+            first = self._start(p)
+            if first is not None:
+                return first
         t = p.time_s
         if c.gripper is not None:
             c.gripper = None
-        if self.state == S0:
-            if self._graph is None:
-                try:
-                    self.initialize(p)
-                except SkillError as exc:
-                    self._t_start = t
-                    self._costs.reset(t)
-                    return self._terminate(p, t, SE, "initialize_failed", exc.message)
-            for cond in self._pre:
-                if not cond.check(p, t):
-                    return self._terminate(p, t, SE, "precondition_failed", cond.reason(p, t))
-            for cond in self._err:
-                if cond.check(p, t):
-                    return self._terminate(p, t, SE, cond.code, cond.reason(p, t))
-            self.state = S_PI
-            self._enter(self._graph.nodes[self._graph.initial], p, t)  # type: ignore[union-attr]
-        self._costs.update(p, t)
-        for cond in self._err:
+        # costs, C_err (any) and C_suc (all) of the compiled conditions in one call, then the rest
+        chk = self._checks
+        r = sk.skill_checks(
+            chk.E, chk.S, self._costs.state, p.O_T_EE, p.O_F_ext, p.tau_ext,
+            1.0 if p.gripper_grasped else 0.0, t,
+        )  # fmt: skip
+        if r >= 0:
+            cond = chk.errors_compiled[r]
+            cond.check(p, t)  # lets a fused condition say which of its parts fired
+            return self._terminate(p, t, SE, cond.code, cond.reason(p, t))
+        for cond in chk.errors_python:
             if cond.check(p, t):
                 return self._terminate(p, t, SE, cond.code, cond.reason(p, t))
         if not self.success:
-            ok = True
-            for cond in self._suc:
-                if not cond.check(p, t):
-                    ok = False
-                    break
+            ok = r == -2
+            if ok:
+                for cond in chk.successes_python:
+                    if not cond.check(p, t):
+                        ok = False
+                        break
             self.success = ok
         graph, active = self._graph, self.active
         if graph is None or active is None:
             raise SkillError(f"skill {self.name}: cycle in s_pi without an active primitive")
         if self.success and self.terminate_on_success:
             return self._terminate(p, t, S1)
-        nxt = graph.next(active, p, t)
-        if nxt is not None:
-            self._enter(nxt, p, t)
-            active = nxt
-        elif graph.is_terminal(active.name) and active.done(p, t):
+        if graph.edges[active.name]:
+            nxt = graph.next(active, p, t)
+            if nxt is not None:
+                self._enter(nxt, p, t)
+                active = nxt
+        elif active.done(p, t):  # the terminal primitive is done
             if self.success:
                 return self._terminate(p, t, S1)
             if self._t_terminal_done is None:
@@ -272,6 +276,27 @@ class Skill:
         if reason is not None:
             return self._terminate(p, t, SE, "command_contradiction", reason)
         return c
+
+    def _start(self, p: Percept) -> Command | None:
+        """s0: initialize, check C_pre and C_err, enter the initial primitive (s0 → s_π).
+        Returns the terminating command if the skill cannot start, else None."""
+        t = p.time_s
+        if self._graph is None:
+            try:
+                self.initialize(p)
+            except SkillError as exc:
+                self._t_start = t
+                self._costs.reset(t)
+                return self._terminate(p, t, SE, "initialize_failed", exc.message)
+        for cond in self._pre:
+            if not cond.check(p, t):
+                return self._terminate(p, t, SE, "precondition_failed", cond.reason(p, t))
+        for cond in self._err:
+            if cond.check(p, t):
+                return self._terminate(p, t, SE, cond.code, cond.reason(p, t))
+        self.state = S_PI
+        self._enter(self._graph.nodes[self._graph.initial], p, t)  # type: ignore[union-attr]
+        return None
 
     def abort(self, p: Percept, reason: str = "stopped by request", code: str = "stopped") -> Command:
         """Stop now (task stop): s_e with the given reason, holding the pose where the arm is."""

@@ -12,13 +12,12 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
-
 from mios.control.command import Command
 from mios.core.percept import Percept
+from mios.skills import kernels as sk
 from mios.skills import policy as ch
-from mios.skills.geometry import matrix_from_rotvec
 from mios.skills.policy import FloatSeq
+from mios.skills.program import Compiled
 
 TWO_PI = 2.0 * math.pi
 
@@ -30,7 +29,9 @@ def _six(values: FloatSeq | float, what: str, nonneg: bool) -> tuple[float, ...]
     return vals
 
 
-class _Wiggle(ch.Policy):
+class _Wiggle(Compiled, ch.Policy):
+    SIZE = sk.LW_SIZE
+
     def __init__(
         self,
         amplitude: FloatSeq | float,
@@ -50,6 +51,18 @@ class _Wiggle(ch.Policy):
             )
             if a > 0.0
         )
+        self._init_block()
+        pl = self._pl
+        pl[sk.LW_A : sk.LW_A + 6] = self.amplitude
+        pl[sk.LW_W : sk.LW_W + 6] = [TWO_PI * f for f in self.frequency_Hz]
+        pl[sk.LW_PH : sk.LW_PH + 6] = self.phase_rad
+
+    def initialize(self, p: Percept, t: float) -> None:
+        super().initialize(p, t)
+        self._pl[sk.LW_T0S] = t
+
+    def step(self, p: Percept, t: float, c: Command) -> None:
+        sk.program_step(self.block, p.O_T_EE, p.O_F_ext, t, c.buffer)
 
     def signal(self, i: int, t: float) -> float:
         """w_i(t) for axis i (the wiggle itself, for analysis and tests)."""
@@ -63,6 +76,8 @@ class _Wiggle(ch.Policy):
 class LissajousWrench(_Wiggle):
     """Adds a(t) = a sin(2πft + φ) to F_ff (or to F_d on force-controlled axes)."""
 
+    OP = sk.OP_LWRENCH
+
     def __init__(
         self,
         amplitude: FloatSeq | float,
@@ -75,21 +90,18 @@ class LissajousWrench(_Wiggle):
         axes = tuple(i for i, *_ in self.active)
         self.force_controlled = force_controlled
         self.claims = {ch.WRENCH_D: axes, ch.FORCE_AXES: axes} if force_controlled else {ch.WRENCH_FF: axes}
+        self._pl[sk.LW_FLAG] = 1.0 if force_controlled else 0.0
 
     def configure(self, c: Command) -> None:
         if self.force_controlled:
             for i, *_ in self.active:
                 c.force_axes[i] = 1.0
 
-    def step(self, p: Percept, t: float, c: Command) -> None:
-        tau = t - self.t_start_s
-        F = c.F_d if self.force_controlled else c.F_ff
-        for i, a, w, ph in self.active:
-            F[i] += a * math.sin(w * tau + ph)
-
 
 class LissajousTwist(_Wiggle):
     """Adds the twist a sin(2πft + φ) (m/s, rad/s) to the motion of the pose set-point."""
+
+    OP = sk.OP_LTWIST
 
     def __init__(
         self,
@@ -104,9 +116,7 @@ class LissajousTwist(_Wiggle):
                 raise ValueError(f"axis {ch.AXIS_NAMES[i]}: a twist wiggle needs a frequency > 0")
         self.claims = {ch.POSE_OFFSET: tuple(i for i, *_ in self.active)}
         self._off = [0.0] * 6  # pose offset ∫w dt, (6,) [m, rad]
-        self._rot = any(i >= 3 for i, *_ in self.active)
-        self._R_off = np.eye(3)  # (3,3) scratch
-        self._R = np.eye(3)  # (3,3) scratch
+        self._pl[sk.LW_FLAG] = 1.0 if any(i >= 3 for i, *_ in self.active) else 0.0
 
     def offset(self, t: float) -> list[float]:
         """The set-point offset ∫_0^t w dτ per axis (m, rad) at time t."""
@@ -117,18 +127,3 @@ class LissajousTwist(_Wiggle):
         for i, a, w, ph in self.active:
             off[i] = a / w * (math.cos(ph) - math.cos(w * tau + ph))
         return off
-
-    def step(self, p: Percept, t: float, c: Command) -> None:
-        tau = t - self.t_start_s
-        off = self.offset(t)
-        T = c.O_T_EE_d
-        T[0, 3] += off[0]
-        T[1, 3] += off[1]
-        T[2, 3] += off[2]
-        if self._rot:
-            matrix_from_rotvec(off[3], off[4], off[5], self._R_off)
-            np.matmul(self._R_off, T[:3, :3], out=self._R)
-            T[:3, :3] = self._R
-        dP = c.O_dP_EE_d
-        for i, a, w, ph in self.active:
-            dP[i] += a * math.sin(w * tau + ph)

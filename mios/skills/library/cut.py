@@ -129,7 +129,7 @@ class Cut(Skill):
         wrench[self.axis] = float(self.normal[self.axis]) * prm.scalar("f_cut_N")
         self.meter = ContactPathMeter(self.normal, prm.scalar("f_lost_N"))
         self._t_low = None
-        cut = [
+        cut: list[Policy] = [
             CartesianMotion(self.pose("Goal"), prm.vector("dX_cut"), a, j, name="cut"),
             ConstantWrench(wrench, force_controlled=True, name="f_cut"),
             Stiffness(prm.vector("K_cut")),

@@ -34,6 +34,7 @@ import numpy as np
 from mios.control.command import Command
 from mios.core.percept import Percept, Vec
 from mios.errors import ValidationError
+from mios.skills import kernels as sk
 from mios.skills import policy as ch
 from mios.skills.conditions import Condition, Grasped, ObjectLost, PoseReached
 from mios.skills.geometry import matrix_from_rotvec
@@ -41,6 +42,7 @@ from mios.skills.library.common import motion_specs, wiggle_specs
 from mios.skills.parameters import ParamSpec, merge_specs
 from mios.skills.policies import CartesianMotion, ConstantWrench, LissajousWrench, MoveUntilContact, Stiffness
 from mios.skills.primitive import ManipulationGraph, Primitive
+from mios.skills.program import Compiled
 from mios.skills.skill import COMMON_PARAMETERS, Skill, SkillSpec
 
 INSERTION_SPECS = (
@@ -106,12 +108,16 @@ def _dot(T: Vec, u: tuple[float, float, float]) -> float:
     return x * u[0] + y * u[1] + z * u[2]
 
 
-class AxialFollow(ch.Policy):
+class AxialFollow(Compiled, ch.Policy):
     """Set-point along ``axis`` (unit, base frame) ``lead_m`` ahead of the EE, never past ``goal``.
 
     The axial set-point only advances (at most ``v_axial_mps``); its lateral position and
-    orientation move to ``goal``'s with a p2p motion (``v_max``/``a_max``/``j_max``).
+    orientation move to ``goal``'s with a p2p motion (``v_max``/``a_max``/``j_max``), whose block
+    is embedded in this policy's (compiled: ``kernels.axial_step``).
     """
+
+    OP = sk.OP_AXIAL
+    SIZE = sk.AX_SIZE
 
     def __init__(
         self, goal: Vec, axis: Vec, lead_m: float, v_axial_mps: float, v_max: Vec, a_max: Vec, j_max: Vec
@@ -125,8 +131,21 @@ class AxialFollow(ch.Policy):
         self._goal_u = _dot(self.goal, self.u)  # the goal's position along u (constant)
         self._lateral_goal = np.eye(4)  # (4,4) goal moved back along u to the start depth
         self._lateral = CartesianMotion(lambda p: self._lateral_goal, v_max, a_max, j_max, name="lateral")
-        self.remaining_m = 0.0  # set-point distance to the goal along u
-        self._t_prev = 0.0
+        self._init_block()
+        pl = self._pl
+        pl[sk.AX_GOALU], pl[sk.AX_LEAD], pl[sk.AX_VAX] = self._goal_u, self.lead_m, self.v_axial_mps
+        pl[sk.AX_U : sk.AX_U + 3] = self.u
+
+    def _set_block(self, block: Vec) -> None:
+        super()._set_block(block)
+        lateral = block[2 + sk.AX_LAT : 2 + sk.AX_LAT + 2 + sk.CM_SIZE]
+        if hasattr(self, "_lateral"):  # keep the embedded motion's block inside this one
+            self._lateral._move_block(lateral)
+
+    @property
+    def remaining_m(self) -> float:
+        """Set-point distance to the goal along u (m)."""
+        return float(self._pl[sk.AX_REM])
 
     def _remaining(self, T: Vec) -> float:
         return self._goal_u - _dot(T, self.u)
@@ -137,30 +156,27 @@ class AxialFollow(ch.Policy):
         self._lateral_goal[...] = self.goal
         self._lateral_goal[:3, 3] -= r * np.asarray(self.u)
         self._lateral.initialize(p, t)
-        self.remaining_m = max(0.0, r - self.lead_m)
-        self._t_prev = t
+        self._pl[sk.AX_REM] = max(0.0, r - self.lead_m)
+        self._pl[sk.AX_TPREV] = t
 
     def step(self, p: Percept, t: float, c: Command) -> None:
-        dt, self._t_prev = t - self._t_prev, t
-        self._lateral.step(p, t, c)
-        target = max(0.0, min(self.remaining_m, self._remaining(p.O_T_EE) - self.lead_m))
-        self.remaining_m = max(target, self.remaining_m - self.v_axial_mps * max(dt, 0.0))
-        T, u = c.O_T_EE_d, self.u
-        x, y, z = T[:3, 3].tolist()
-        shift = self._goal_u - (x * u[0] + y * u[1] + z * u[2]) - self.remaining_m
-        T[:3, 3] = (x + shift * u[0], y + shift * u[1], z + shift * u[2])  # along u by ``shift``
+        sk.program_step(self.block, p.O_T_EE, p.O_F_ext, t, c.buffer)
 
     def done(self, p: Percept, t: float) -> bool:
-        return self.remaining_m <= 0.0 and self._lateral.done(p, t)
+        return bool(sk.program_done(self.block, t))
 
 
-class SpiralSearch(ch.Policy):
+class SpiralSearch(Compiled, ch.Policy):
     """Archimedean spiral offset on the set-point in the plane ⊥ ``axis`` until the peg drops.
 
     r(τ) = √(pitch·v·τ/π), θ = 2π r / pitch (path speed ≈ v), out to ``radius_m`` and back again.
     When the EE has moved ``found_depth_m`` along ``axis`` since the start, the offset freezes where
-    it puts the lateral set-point onto the measured EE (``found`` = True).
+    it puts the lateral set-point onto the measured EE (``found`` = True). Compiled:
+    ``kernels.spiral_step``.
     """
+
+    OP = sk.OP_SPIRAL
+    SIZE = sk.SP_SIZE
 
     def __init__(self, axis: Vec, pitch_m: float, radius_m: float, speed_mps: float, found_depth_m: float):
         super().__init__("spiral_search")
@@ -175,46 +191,37 @@ class SpiralSearch(ch.Policy):
         self.pitch_m, self.radius_m, self.speed_mps = float(pitch_m), float(radius_m), float(speed_mps)
         self.found_depth_m = float(found_depth_m)
         self.t_half_s = math.pi * self.radius_m**2 / (self.pitch_m * self.speed_mps)
-        self.found = False
-        self.offset_m = [0.0, 0.0, 0.0]  # (3,) base frame
-        self._s0 = 0.0
-        self._t_prev = 0.0
+        self._init_block()
+        pl = self._pl
+        pl[sk.SP_U : sk.SP_U + 3] = self.u
+        pl[sk.SP_E1 : sk.SP_E1 + 3], pl[sk.SP_E2 : sk.SP_E2 + 3] = self.e1, self.e2
+        pl[sk.SP_PITCH], pl[sk.SP_RADIUS], pl[sk.SP_SPEED] = self.pitch_m, self.radius_m, self.speed_mps
+        pl[sk.SP_DEPTH], pl[sk.SP_THALF] = self.found_depth_m, self.t_half_s
+
+    @property
+    def found(self) -> bool:
+        return bool(self._pl[sk.SP_FOUND] != 0.0)
+
+    @property
+    def offset_m(self) -> list[float]:
+        """The lateral offset on the set-point (3,), base frame (m)."""
+        return [float(x) for x in self._pl[sk.SP_OFF : sk.SP_OFF + 3]]
 
     def initialize(self, p: Percept, t: float) -> None:
         super().initialize(p, t)
-        self._s0 = _dot(p.O_T_EE, self.u)
-        self.found = False
-        self.offset_m = [0.0, 0.0, 0.0]
-        self._t_prev = t
+        pl = self._pl
+        pl[sk.SP_T0S] = pl[sk.SP_TPREV] = t
+        pl[sk.SP_S0] = _dot(p.O_T_EE, self.u)
+        pl[sk.SP_FOUND] = 0.0
+        pl[sk.SP_OFF : sk.SP_OFF + 3] = 0.0
 
-    def _radius_angle(self, tau: float) -> tuple[float, float]:
-        if self.t_half_s <= 0.0:
-            return 0.0, 0.0
-        k, rem = divmod(tau, self.t_half_s)
-        tau_eff = rem if int(k) % 2 == 0 else self.t_half_s - rem
-        r = math.sqrt(self.pitch_m * self.speed_mps * tau_eff / math.pi)
-        return r, 2.0 * math.pi * r / self.pitch_m
+    def radius_angle(self, tau: float) -> tuple[float, float]:
+        """(r, θ) of the spiral at τ s after the start."""
+        r, th = sk.spiral_radius_angle(self._pl, 0, tau)
+        return float(r), float(th)
 
     def step(self, p: Percept, t: float, c: Command) -> None:
-        T, off = c.O_T_EE_d, self.offset_m
-        dt, self._t_prev = t - self._t_prev, t
-        if not self.found and _dot(p.O_T_EE, self.u) - self._s0 >= self.found_depth_m:
-            self.found = True
-            ee, sp = p.O_T_EE[:3, 3].tolist(), T[:3, 3].tolist()
-            d = [ee[i] - sp[i] for i in range(3)]
-            along = d[0] * self.u[0] + d[1] * self.u[1] + d[2] * self.u[2]
-            self.offset_m = off = [d[i] - along * self.u[i] for i in range(3)]
-        elif not self.found:
-            r, th = self._radius_angle(t - self.t_start_s)
-            a, b = r * math.cos(th), r * math.sin(th)
-            e1, e2 = self.e1, self.e2
-            new = [a * e1[i] + b * e2[i] for i in range(3)]
-            if dt > 0.0:
-                for i in range(3):
-                    c.O_dP_EE_d[i] += (new[i] - off[i]) / dt
-            self.offset_m = off = new
-        x, y, z = T[:3, 3].tolist()
-        T[:3, 3] = (x + off[0], y + off[1], z + off[2])
+        sk.program_step(self.block, p.O_T_EE, p.O_F_ext, t, c.buffer)
 
 
 class Insertion(Skill):
@@ -281,7 +288,7 @@ class Insertion(Skill):
         wiggle = LissajousWrench(
             prm.vector("wiggle_a"), prm.vector("wiggle_f_Hz"), prm.vector("wiggle_phase_rad"), name="wiggle"
         )
-        insert = [follow, self.search, Stiffness(prm.vector("K_insert")), push, wiggle]
+        insert: list[ch.Policy] = [follow, self.search, Stiffness(prm.vector("K_insert")), push, wiggle]
         return ManipulationGraph(
             [
                 Primitive("approach", [approach]),

@@ -1,0 +1,98 @@
+"""Blocks and programs: how policies and conditions run as compiled code (see mios.skills.kernels).
+
+A :class:`Compiled` object (a policy or a condition with a compiled form) owns a *block*
+``[op, size, payload…]`` — a float64 array holding its parameters and its state. On its own it
+is stepped or checked by a kernel call on that block. A :class:`PolicyProgram` (one per
+manipulation primitive) and a :class:`ConditionProgram` (the error and success conditions of a
+skill) copy several blocks into one contiguous array and re-point each object's block at its
+slice, so a single kernel call runs them all and every object still reads and writes its own
+state. An object lives in at most one program; one that already belongs to another program (a
+condition used twice, say) stays on the per-object path, which is equally correct.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any, ClassVar
+
+import numpy as np
+
+from mios.core.percept import Percept, Vec
+from mios.skills import kernels
+
+
+class Compiled:
+    """Mixin: a block ``[op, size, payload…]``; ``_pl`` is the payload view (``SIZE`` floats)."""
+
+    OP: ClassVar[int]
+    SIZE: ClassVar[int]
+
+    def _init_block(self) -> None:
+        blk = np.zeros(2 + self.SIZE)
+        blk[0], blk[1] = self.OP, 2 + self.SIZE
+        self._in_program = False
+        self._set_block(blk)
+
+    def _set_block(self, block: Vec) -> None:
+        self.block = block  # (2 + SIZE,)
+        self._pl = block[2:]  # (SIZE,) payload view
+
+    def _move_block(self, view: Vec) -> None:
+        """Move this object's block (contents included) into ``view`` of a larger array."""
+        view[...] = self.block
+        self._set_block(view)
+        self._in_program = True
+
+    @property
+    def in_program(self) -> bool:
+        return self._in_program
+
+
+def _pack(items: Sequence[Compiled]) -> Vec:
+    """Concatenate the blocks of ``items`` into one program array and move each block into it."""
+    prog = np.zeros(sum(int(x.block.shape[0]) for x in items))
+    i = 0
+    for x in items:
+        n = int(x.block.shape[0])
+        x._move_block(prog[i : i + n])
+        i += n
+    return prog
+
+
+def compilable(obj: Any) -> bool:
+    """Can ``obj`` join a program? (compiled, not in one already, and not opted out by ``fusable``)"""
+    return isinstance(obj, Compiled) and not obj.in_program and bool(getattr(obj, "fusable", True))
+
+
+class PolicyProgram:
+    """Consecutive compiled policies of a primitive, run by one ``kernels.program_step`` call."""
+
+    def __init__(self, policies: Sequence[Any]) -> None:
+        self.policies = tuple(policies)
+        self.P = _pack(self.policies)  # the program array
+
+    def step(self, p: Percept, t: float, c: Any) -> None:
+        kernels.program_step(self.P, p.O_T_EE, p.O_F_ext, t, c.buffer)
+
+    def done(self, p: Percept, t: float) -> bool:
+        return bool(kernels.program_done(self.P, t))
+
+
+class ConditionProgram:
+    """A skill's error conditions (any) and success conditions (all), checked in one call together
+    with the cost terms. The compiled part is a prefix of the error conditions (so the first
+    condition that fires is the same as on the per-object path) and every compilable success
+    condition; the rest are checked in Python after the kernel."""
+
+    def __init__(self, errors: Sequence[Any], successes: Sequence[Any]) -> None:
+        n = 0
+        while n < len(errors) and compilable(errors[n]):
+            n += 1
+        self.errors_compiled = tuple(errors[:n])
+        self.errors_python = tuple(errors[n:])
+        self.E = _pack(self.errors_compiled)
+        seen = {id(e) for e in self.errors_compiled}
+        fused = [s for s in successes if compilable(s) and id(s) not in seen]
+        fused_ids = {id(s) for s in fused}
+        self.successes_python = tuple(s for s in successes if id(s) not in fused_ids)
+        self.S = _pack(fused)

@@ -1,0 +1,219 @@
+"""The compiled skill engine (mios.skills.kernels / program) against the maths it implements.
+
+- the ruckig profile evaluation against ruckig itself, and the pose against the straight-line /
+  fixed-axis definition;
+- a primitive fused into one kernel call against the same policies stepped as separate runs;
+- the spiral search against its closed form; the compiled conditions against numpy definitions;
+- the fused error/success checks of a skill keep the order of the error conditions.
+Seeded randomness throughout.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from mios.control.command import Command
+from mios.core.percept import Percept
+from mios.skills import kernels as sk
+from mios.skills.conditions import (
+    DefaultErrors,
+    DepthReached,
+    ForceAbove,
+    ForceBelow,
+    Grasped,
+    ObjectLost,
+    OutsideROI,
+    PoseReached,
+    Predicate,
+)
+from mios.skills.geometry import matrix_from_rotvec
+from mios.skills.library.insertion import AxialFollow, SpiralSearch
+from mios.skills.policies import (
+    CartesianMotion,
+    ConstantWrench,
+    LissajousTwist,
+    LissajousWrench,
+    Policy,
+    Stiffness,
+)
+from mios.skills.primitive import Primitive
+from mios.skills.program import ConditionProgram
+
+DT = 0.001
+
+
+def random_pose(rng: np.random.Generator, scale: float = 0.3) -> np.ndarray:
+    T = np.eye(4)
+    matrix_from_rotvec(*rng.uniform(-1.0, 1.0, 3), T[:3, :3])
+    T[:3, 3] = np.array((0.4, 0.0, 0.4)) + rng.uniform(-scale, scale, 3)
+    return T
+
+
+def test_cartesian_kernel_follows_ruckig_and_the_straight_line() -> None:
+    rng = np.random.default_rng(7)
+    for _ in range(5):
+        p, c = Percept(), Command()
+        p.O_T_EE[...] = random_pose(rng)
+        goal = random_pose(rng)
+        m = CartesianMotion(goal, rng.uniform(0.05, 0.5, 2), rng.uniform(0.2, 2.0, 2), rng.uniform(2, 20, 2))
+        m.initialize(p, 3.0)
+        p0, R0 = p.O_T_EE[:3, 3].copy(), p.O_T_EE[:3, :3].copy()
+        u = (goal[:3, 3] - p0) / np.linalg.norm(goal[:3, 3] - p0)
+        for tau in rng.uniform(0.0, m.duration_s, 40):
+            m.step(p, 3.0 + tau, c)
+            (s, phi), (ds, dphi) = m.at(3.0 + tau)
+            assert np.allclose(c.O_T_EE_d[:3, 3], p0 + s * u, atol=1e-12)
+            assert np.allclose(c.O_dP_EE_d[:3], ds * u, atol=1e-12)
+            # R(φ) = R0 exp(φ k): the rotation from R0 has angle φ about the fixed axis
+            R_rel = R0.T @ c.O_T_EE_d[:3, :3]
+            angle = math.acos(max(-1.0, min(1.0, 0.5 * (np.trace(R_rel) - 1.0))))
+            assert angle == pytest.approx(phi, abs=1e-9)
+            assert np.linalg.norm(c.O_dP_EE_d[3:]) == pytest.approx(abs(dphi), abs=1e-12)
+        m.step(p, 3.0 + m.duration_s, c)
+        assert np.array_equal(c.O_T_EE_d, goal) and m.done(p, 3.0 + m.duration_s)
+
+
+class Noop(Policy):
+    """A Python policy: splits a primitive's compiled runs (and writes nothing)."""
+
+    def step(self, p: Percept, t: float, c: Command) -> None:
+        return None
+
+
+def insert_policies(T0: np.ndarray, goal: np.ndarray) -> list[Policy]:
+    u = (goal[:3, 3] - T0[:3, 3]) / np.linalg.norm(goal[:3, 3] - T0[:3, 3])
+    return [
+        AxialFollow(goal, u, 0.004, 0.05, (0.05, 0.2), (0.5, 1.0), (5.0, 10.0)),
+        SpiralSearch(u, 0.002, 0.004, 0.01, 0.001),
+        Stiffness((2000.0, 2000.0, 500.0, 150.0, 150.0, 150.0)),
+        ConstantWrench((*(3.0 * u), 0.0, 0.0, 0.0)),
+        LissajousWrench((0, 0, 0, 0.8, 0.8, 0), (0, 0, 0, 3.0, 4.0, 0), (0, 0, 0, 0, math.pi / 2, 0)),
+        LissajousTwist((0.002, 0, 0, 0, 0, 0.05), (2.0, 0, 0, 0, 0, 1.5)),
+    ]
+
+
+def test_fused_primitive_equals_the_same_policies_run_separately() -> None:
+    rng = np.random.default_rng(3)
+    p = Percept()
+    p.O_T_EE[...] = random_pose(rng, 0.1)
+    goal = p.O_T_EE.copy()
+    goal[:3, 3] += (0.0, 0.0, -0.03)
+    fused = Primitive("insert", insert_policies(p.O_T_EE, goal))
+    split = Primitive("insert", [*insert_policies(p.O_T_EE, goal), Noop()])
+    assert fused.compiled and not split.compiled and len(split.segments) > 1
+    ca, cb = Command(), Command()
+    for c in (ca, cb):
+        c.hold(p)
+    fused.initialize(p, 0.0, ca)
+    split.initialize(p, 0.0, cb)
+    t = 0.0
+    for k in range(1500):
+        t += DT
+        p.O_T_EE[:3, 3] += rng.normal(0.0, 2e-5, 3) + np.array((0.0, 0.0, -2e-5))  # the peg sinks in
+        p.O_F_ext[:] = rng.normal(0.0, 2.0, 6)
+        assert fused.get_command(p, t, ca) is None and split.get_command(p, t, cb) is None
+        assert np.array_equal(ca.buffer, cb.buffer), f"cycle {k}"
+        assert fused.done(p, t) == split.done(p, t)
+    assert np.any(ca.F_ff != 0.0) and ca.K_x[2] == 500.0
+
+
+def test_spiral_search_closed_form_and_freeze_on_drop() -> None:
+    p, c = Percept(), Command()
+    p.O_T_EE[:3, 3] = (0.5, 0.1, 0.3)
+    u = np.array((0.0, 0.0, -1.0))
+    sp = SpiralSearch(u, pitch_m=0.002, radius_m=0.004, speed_mps=0.01, found_depth_m=0.001)
+    sp.initialize(p, 1.0)
+    c.hold(p)
+    e1, e2 = np.array(sp.e1), np.array(sp.e2)
+    for tau in np.arange(0.001, 2 * sp.t_half_s, 0.037):
+        c.O_T_EE_d[:3, 3] = p.O_T_EE[:3, 3]
+        sp.step(p, 1.0 + tau, c)
+        k, rem = divmod(tau, sp.t_half_s)
+        r = math.sqrt(0.002 * 0.01 * (rem if int(k) % 2 == 0 else sp.t_half_s - rem) / math.pi)
+        th = 2 * math.pi * r / 0.002
+        want = r * (math.cos(th) * e1 + math.sin(th) * e2)
+        assert np.allclose(sp.offset_m, want, atol=1e-12) and abs(float(np.dot(want, u))) < 1e-15
+        assert np.linalg.norm(want) <= 0.004 + 1e-12
+    p.O_T_EE[2, 3] -= 0.0012  # dropped into the hole
+    p.O_T_EE[0, 3] += 0.0007
+    c.O_T_EE_d[:3, 3] = (0.5, 0.1, 0.3)  # the set-point before the offset
+    sp.step(p, 2.0, c)
+    assert sp.found
+    assert np.allclose(c.O_T_EE_d[:2, 3], p.O_T_EE[:2, 3], atol=1e-12)  # laterally onto the EE
+
+
+def test_compiled_conditions_match_their_definitions() -> None:
+    rng = np.random.default_rng(11)
+    p = Percept()
+    for _ in range(300):
+        p.O_T_EE[...] = random_pose(rng, 0.05)
+        p.O_F_ext[:] = rng.normal(0.0, 10.0, 6)
+        target = random_pose(rng, 0.05)
+        target.setflags(write=False)
+        tol = tuple(rng.uniform(0.005, 0.06, 3))
+        tol_rad = float(rng.uniform(0.5, 2.5))
+        d = (p.O_T_EE[:3, 3] - target[:3, 3]) @ target[:3, :3]  # position error, target frame
+        R_rel = target[:3, :3].T @ p.O_T_EE[:3, :3]
+        angle = math.acos(max(-1.0, min(1.0, 0.5 * (np.trace(R_rel) - 1.0))))
+        inside = bool(np.all(np.abs(d) <= tol))
+        assert PoseReached(target, tol).check(p, 0.0) == inside
+        assert PoseReached(target, tol, tol_rad).check(p, 0.0) == (inside and angle <= tol_rad)
+        thr = float(rng.uniform(5.0, 25.0))
+        n = rng.normal(size=3)
+        n /= np.linalg.norm(n)
+        f, m = p.O_F_ext[:3], p.O_F_ext[3:]
+        assert ForceAbove(thr).check(p, 0.0) == (np.linalg.norm(f) > thr)
+        assert ForceAbove(thr, moment=True).check(p, 0.0) == (np.linalg.norm(m) > thr)
+        assert ForceAbove(1.0, direction=n).check(p, 0.0) == (f @ n > 1.0)
+        assert ForceBelow(1.0, direction=n).check(p, 0.0) == (f @ n < 1.0)
+        depth = DepthReached(n, 0.01, origin=(0.4, 0.0, 0.4))
+        assert depth.check(p, 0.0) == ((p.O_T_EE[:3, 3] - (0.4, 0.0, 0.4)) @ n >= 0.01)
+        lo, hi = (0.35, -0.05, 0.35), (0.45, 0.05, 0.45)
+        out = bool(np.any(p.O_T_EE[:3, 3] < lo) or np.any(p.O_T_EE[:3, 3] > hi))
+        assert OutsideROI(lo, hi).check(p, 0.0) == out
+    p.gripper_grasped = True
+    assert Grasped().check(p, 0.0) and not ObjectLost().check(p, 0.0)
+
+
+@pytest.mark.parametrize(
+    ("force", "moment", "xyz", "t", "code"),
+    [
+        (41.0, 0.0, (0.4, 0.0, 0.4), 0.0, "f_max_exceeded"),
+        (0.0, 16.0, (0.4, 0.0, 0.4), 0.0, "f_max_exceeded"),
+        (0.0, 0.0, (0.4, 0.0, 1.6), 0.0, "roi_left"),
+        (0.0, 0.0, (0.4, 0.0, 0.4), 10.5, "t_max_exceeded"),
+        (41.0, 0.0, (0.4, 0.0, 1.6), 10.5, "f_max_exceeded"),  # first in order wins
+    ],
+)
+def test_default_errors_say_which_part_fired(force, moment, xyz, t, code) -> None:
+    p = Percept()
+    p.O_T_EE[:3, 3] = xyz
+    p.O_F_ext[0], p.O_F_ext[5] = force, moment
+    de = DefaultErrors(40.0, 15.0, (-1, -1, -0.3), (1, 1, 1.5), 10.0)
+    de.initialize(p, 0.0)
+    assert de.check(p, t) and de.code == code
+    p.O_T_EE[:3, 3], p.O_F_ext[:] = (0.4, 0.0, 0.4), 0.0
+    assert not de.check(p, 1.0)
+
+
+def test_fused_checks_keep_the_order_of_error_conditions() -> None:
+    p = Percept()
+    p.O_T_EE[:3, 3] = (0.4, 0.0, 0.4)
+    fired = Predicate(lambda p, t: True, "custom", "always")
+    lost = ObjectLost()  # after a Python condition: checked in Python, in its place
+    de = DefaultErrors(40.0, 15.0, (-1, -1, -0.3), (1, 1, 1.5), 10.0)
+    target = p.O_T_EE.copy()
+    target.setflags(write=False)
+    prog = ConditionProgram([de, fired, lost], [PoseReached(target, 0.001), Grasped()])
+    assert prog.errors_compiled == (de,) and prog.errors_python == (fired, lost)
+    assert prog.successes_python == ()
+    costs = np.zeros(6)
+    args = (prog.E, prog.S, costs, p.O_T_EE, p.O_F_ext, p.tau_ext)
+    assert sk.skill_checks(*args, 1.0, 0.5) == -2  # no compiled error; all successes hold
+    assert sk.skill_checks(*args, 0.0, 0.6) == -1  # not grasped: success fails
+    p.O_F_ext[2] = -50.0
+    assert sk.skill_checks(*args, 1.0, 0.7) == 0  # DefaultErrors (index 0) fired
+    assert costs[3] == pytest.approx(50.0)  # and the cost terms were accumulated
