@@ -17,7 +17,6 @@ import pytest
 
 from mios.control.command import Command
 from mios.core.percept import Percept
-from mios.skills import kernels as sk
 from mios.skills.conditions import (
     DefaultErrors,
     DepthReached,
@@ -210,10 +209,10 @@ def test_fused_checks_keep_the_order_of_error_conditions() -> None:
     prog = ConditionProgram([de, fired, lost], [PoseReached(target, 0.001), Grasped()])
     assert prog.errors_compiled == (de,) and prog.errors_python == (fired, lost)
     assert prog.successes_python == ()
-    costs = np.zeros(6)
-    args = (prog.E, prog.S, costs, p.O_T_EE, p.O_F_ext, p.tau_ext)
-    assert sk.skill_checks(*args, 1.0, 0.5) == -2  # no compiled error; all successes hold
-    assert sk.skill_checks(*args, 0.0, 0.6) == -1  # not grasped: success fails
+    p.gripper_grasped = True
+    assert prog.check(p, 0.5) == -2  # no compiled error; all successes hold
+    p.gripper_grasped = False
+    assert prog.check(p, 0.6) == -1  # not grasped: success fails
     p.O_F_ext[2] = -50.0
-    assert sk.skill_checks(*args, 1.0, 0.7) == 0  # DefaultErrors (index 0) fired
-    assert costs[3] == pytest.approx(50.0)  # and the cost terms were accumulated
+    assert prog.check(p, 0.7) == 0  # DefaultErrors (index 0) fired
+    assert prog.costs[3] == pytest.approx(50.0)  # and the cost terms were accumulated

@@ -24,7 +24,7 @@ from mios.skills.program import Compiled
 
 
 def _kernel_check(c: Compiled, p: Percept, t: float) -> int:
-    return int(sk.condition_value(c.block, 0, p.O_T_EE, p.O_F_ext, 1.0 if p.gripper_grasped else 0.0, t))
+    return int(sk.condition_check(c.block, p.skill_input, t))
 
 
 class Condition:

@@ -24,6 +24,7 @@ import numba
 import numpy as np
 
 from mios.control.kernels import accumulate_costs
+from mios.core.percept import IN_F, IN_GRASPED, IN_T, IN_TAU, IN_TIME
 
 nb: Any = numba
 _JIT = {"cache": True, "nogil": True, "fastmath": False, "error_model": "numpy"}
@@ -66,6 +67,11 @@ LW_SIZE = 20
 
 # Stiffness: K_x (6) (written at configure; nothing per cycle)
 ST_SIZE = 6
+
+# a primitive's program: [flags, held pose set-point (16, row-major)] then the policy blocks
+PRIM_HEAD = 17
+# Percept.skill_input: [time_s, gripper_grasped, O_T_EE (16), O_F_ext (6), tau_ext (7)]
+X_TIME, X_GRASPED, X_T, X_F, X_TAU = IN_TIME, IN_GRASPED, IN_T, IN_F, IN_TAU
 
 
 @nb.njit(**_JIT)
@@ -304,9 +310,9 @@ def ltwist_step(P: np.ndarray, b: int, t: float, C: np.ndarray) -> None:
 
 
 @nb.njit(**_JIT)
-def program_step(P: np.ndarray, T: np.ndarray, F: np.ndarray, t: float, C: np.ndarray) -> None:
-    """Step every policy block of program ``P`` in order (see the module docstring)."""
-    i = 0
+def program_step(P: np.ndarray, i0: int, T: np.ndarray, F: np.ndarray, t: float, C: np.ndarray) -> None:
+    """Step every policy block of program ``P`` from index ``i0`` on, in order."""
+    i = i0
     n = P.shape[0]
     while i < n:
         op = int(P[i])
@@ -329,9 +335,9 @@ def program_step(P: np.ndarray, T: np.ndarray, F: np.ndarray, t: float, C: np.nd
 
 
 @nb.njit(**_JIT)
-def program_done(P: np.ndarray, t: float) -> bool:
-    """True if every policy block of ``P`` is done (policies without an end are always done)."""
-    i = 0
+def program_done(P: np.ndarray, i0: int, t: float) -> bool:
+    """True if every policy block of ``P`` from ``i0`` on is done (policies without an end are)."""
+    i = i0
     n = P.shape[0]
     while i < n:
         op = int(P[i])
@@ -347,23 +353,22 @@ def program_done(P: np.ndarray, t: float) -> bool:
 
 
 @nb.njit(**_JIT)
-def primitive_step(
-    P: np.ndarray, T: np.ndarray, F: np.ndarray, t: float, C: np.ndarray, hold: np.ndarray, flags: int
-) -> int:
-    """A whole manipulation primitive's cycle (Alg. 3): reset the additive channels, step the
-    program, check F_d against the force axes. flags: 1 clear wrenches, 2 restore the held pose
-    set-point (offset-only primitives), 4 check F_d. Returns the contradicting axis or −1."""
+def primitive_step(PP: np.ndarray, T: np.ndarray, F: np.ndarray, t: float, C: np.ndarray) -> int:
+    """A whole manipulation primitive's cycle (Alg. 3) from its program ``PP`` = [flags, held
+    pose set-point (16), blocks…]: reset the additive channels, step the policies, check F_d
+    against the force axes. flags: 1 clear the wrenches, 2 restore the held pose set-point
+    (offset-only primitives), 4 check F_d. Returns the contradicting axis or −1."""
+    flags = int(PP[0])
     if flags & 1:
         for k in range(6):
             C[C_FF + k] = 0.0
             C[C_FD + k] = 0.0
     if flags & 2:
-        for i in range(4):
-            for j in range(4):
-                C[4 * i + j] = hold[i, j]
+        for k in range(16):
+            C[k] = PP[1 + k]
         for k in range(6):
             C[C_TW + k] = 0.0
-    program_step(P, T, F, t, C)
+    program_step(PP, PRIM_HEAD, T, F, t, C)
     if flags & 4:
         for k in range(6):
             if C[C_FD + k] != 0.0 and C[C_FAX + k] == 0.0:
@@ -455,30 +460,89 @@ def condition_value(P: np.ndarray, i: int, T: np.ndarray, F: np.ndarray, grasped
 
 
 @nb.njit(**_JIT)
-def skill_checks(
-    E: np.ndarray,
-    S: np.ndarray,
-    costs: np.ndarray,
-    T: np.ndarray,
-    F: np.ndarray,
-    tau: np.ndarray,
-    grasped: float,
-    t: float,
-) -> int:
-    """One skill cycle's bookkeeping (Alg. 2): accumulate the cost terms, then the error
-    conditions of program ``E`` (any), then the success conditions of ``S`` (all).
-    Returns the index (0-based, in block order) of the first error condition that holds, −1 if
-    none holds and not all of S hold, −2 if none holds and all of S hold."""
-    accumulate_costs(costs, F, tau, t)
-    i, k, n = 0, 0, E.shape[0]
-    while i < n:
-        if condition_value(E, i, T, F, grasped, t) > 0:
+def _inputs(X: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
+    """Views of Percept.skill_input: O_T_EE (4,4), O_F_ext (6,), tau_ext (7,), and grasped."""
+    T = X[X_T : X_T + 16].reshape((4, 4))
+    return T, X[X_F : X_F + 6], X[X_TAU : X_TAU + 7], X[X_GRASPED]
+
+
+# ---- entry points (called from Python; few arguments keep the call overhead low) -----------
+@nb.njit(**_JIT)
+def policy_step(P: np.ndarray, X: np.ndarray, t: float, C: np.ndarray) -> None:
+    """Step the policy block(s) ``P`` at time t on the percept X into the command buffer C."""
+    T, F, _, _ = _inputs(X)
+    program_step(P, 0, T, F, t, C)
+
+
+@nb.njit(**_JIT)
+def policy_done(P: np.ndarray, t: float) -> bool:
+    return program_done(P, 0, t)
+
+
+@nb.njit(**_JIT)
+def run_primitive(PP: np.ndarray, X: np.ndarray, t: float, C: np.ndarray) -> int:
+    T, F, _, _ = _inputs(X)
+    return primitive_step(PP, T, F, t, C)
+
+
+@nb.njit(**_JIT)
+def primitive_done(PP: np.ndarray, t: float) -> bool:
+    return program_done(PP, PRIM_HEAD, t)
+
+
+@nb.njit(**_JIT)
+def condition_check(B: np.ndarray, X: np.ndarray, t: float) -> int:
+    """``condition_value`` of the single condition block B."""
+    T, F, _, g = _inputs(X)
+    return condition_value(B, 0, T, F, g, t)
+
+
+# a skill's condition program Q: [start of the success blocks, cost terms (6), error blocks…,
+# success blocks…]
+Q_SUC, Q_COSTS, Q_HEAD = 0, 1, 7
+
+
+@nb.njit(**_JIT)
+def _checks(Q: np.ndarray, T: np.ndarray, F: np.ndarray, tau: np.ndarray, g: float, t: float) -> int:
+    accumulate_costs(Q[Q_COSTS : Q_COSTS + 6], F, tau, t)
+    s0 = int(Q[Q_SUC])
+    i, k = Q_HEAD, 0
+    while i < s0:
+        if condition_value(Q, i, T, F, g, t) > 0:
             return k
-        i += int(E[i + 1])
+        i += int(Q[i + 1])
         k += 1
-    i, n = 0, S.shape[0]
+    n = Q.shape[0]
     while i < n:
-        if condition_value(S, i, T, F, grasped, t) == 0:
+        if condition_value(Q, i, T, F, g, t) == 0:
             return -1
-        i += int(S[i + 1])
+        i += int(Q[i + 1])
     return -2
+
+
+@nb.njit(**_JIT)
+def skill_checks(Q: np.ndarray, X: np.ndarray, t: float) -> int:
+    """One skill cycle's bookkeeping (Alg. 2): accumulate the cost terms, then check the error
+    conditions (any), then the success conditions (all) of the condition program Q.
+    Returns the index (0-based, in block order) of the first error condition that holds, −1 if
+    none holds and not all success conditions hold, −2 if none holds and all of them hold."""
+    T, F, tau, g = _inputs(X)
+    return _checks(Q, T, F, tau, g, t)
+
+
+@nb.njit(**_JIT)
+def skill_step(Q: np.ndarray, PP: np.ndarray, X: np.ndarray, t: float, C: np.ndarray) -> int:
+    """A whole skill cycle in s_π when all its conditions and its active primitive are compiled:
+    the checks of ``skill_checks``, then — if nothing ended or switched — the primitive's step.
+    Returns ≥ 0: that error condition holds; −2: the success condition holds; −3: the primitive
+    is done (a transition or the terminal logic is due); −1: stepped; ≤ −10: stepped and F_d
+    contradicts on axis −10 − r. On every return but −1 and ≤ −10 nothing was stepped, and a
+    repeated check at the same t is idempotent (so the caller may redo the cycle generically)."""
+    T, F, tau, g = _inputs(X)
+    r = _checks(Q, T, F, tau, g, t)
+    if r != -1:
+        return r
+    if program_done(PP, PRIM_HEAD, t):
+        return -3
+    axis = primitive_step(PP, T, F, t, C)
+    return -1 if axis < 0 else -10 - axis

@@ -148,10 +148,10 @@ class CartesianMotion(Compiled, ch.Policy):
     def step(self, p: Percept, t: float, c: Command) -> None:
         if c.mode != CARTESIAN:
             c.mode = CARTESIAN
-        sk.program_step(self.block, p.O_T_EE, p.O_F_ext, t, c.buffer)
+        sk.policy_step(self.block, p.skill_input, t, c.buffer)
 
     def done(self, p: Percept, t: float) -> bool:
-        return bool(sk.program_done(self.block, t))
+        return bool(sk.policy_done(self.block, t))
 
     def at(self, t: float) -> tuple[tuple[float, float], tuple[float, float]]:
         """Path coordinates ((s, φ), (ṡ, φ̇)) at time t from ruckig itself (for checking the kernel)."""

@@ -88,10 +88,10 @@ class TwistMotion(Compiled, Policy):
     def step(self, p: Percept, t: float, c: Command) -> None:
         if c.mode != CARTESIAN:
             c.mode = CARTESIAN
-        sk.program_step(self.block, p.O_T_EE, p.O_F_ext, t, c.buffer)
+        sk.policy_step(self.block, p.skill_input, t, c.buffer)
 
     def done(self, p: Percept, t: float) -> bool:
-        return bool(sk.program_done(self.block, t))
+        return bool(sk.policy_done(self.block, t))
 
 
 class MoveUntilContact(TwistMotion):
@@ -168,7 +168,7 @@ class ConstantWrench(Compiled, Policy):
                 c.force_axes[i] = 1.0
 
     def step(self, p: Percept, t: float, c: Command) -> None:
-        sk.program_step(self.block, p.O_T_EE, p.O_F_ext, t, c.buffer)
+        sk.policy_step(self.block, p.skill_input, t, c.buffer)
 
 
 class Stiffness(Compiled, Policy):

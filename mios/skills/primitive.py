@@ -83,6 +83,11 @@ class Primitive:
             | (4 if self._wrench_d else 0)
         )
         self._sets_cartesian = self._writes_pose and not self._writes_joint
+        # a compiled primitive keeps flags and held pose in its program's head (kernels.PRIM_HEAD)
+        self.program = self._program.P if self._program is not None else None
+        if self._program is not None:
+            self._program.P[0] = self._flags
+            self._hold = self._program.hold
 
     def _segments(self) -> list[Segment]:
         """The step order as runs of compiled policies (one program each) and Python policies."""
@@ -131,8 +136,8 @@ class Primitive:
         if prog is not None:
             if self._sets_cartesian and c.mode != CARTESIAN:
                 c.mode = CARTESIAN
-            axis = sk.primitive_step(prog.P, p.O_T_EE, p.O_F_ext, t, c.buffer, self._hold, self._flags)
-            return None if axis < 0 else self._contradiction(axis, c)
+            axis = sk.run_primitive(prog.P, p.skill_input, t, c.buffer)
+            return None if axis < 0 else self.contradiction(axis, c)
         if self._wrench:
             c.F_ff.fill(0.0)
             c.F_d.fill(0.0)
@@ -145,11 +150,12 @@ class Primitive:
             F_d, axes = c.F_d.tolist(), c.force_axes.tolist()
             for i in range(6):
                 if F_d[i] != 0.0 and axes[i] == 0.0:
-                    return self._contradiction(i, c)
+                    return self.contradiction(i, c)
         return None
 
     @staticmethod
-    def _contradiction(i: int, c: Command) -> str:
+    def contradiction(i: int, c: Command) -> str:
+        """Why F_d on axis i contradicts the position set-point (the s_e reason)."""
         return (
             f"desired wrench F_d on axis {ch.AXIS_NAMES[i]} ({float(c.F_d[i]):g}) is not "
             f"force-controlled and would fight the position set-point (K = {float(c.K_x[i]):g})"
@@ -158,7 +164,7 @@ class Primitive:
     def done(self, p: Percept, t: float) -> bool:
         prog = self._program
         if prog is not None:
-            return bool(sk.program_done(prog.P, t))
+            return bool(sk.primitive_done(prog.P, t))
         return all(seg.done(p, t) for seg in self.segments)
 
     def __repr__(self) -> str:

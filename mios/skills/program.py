@@ -48,9 +48,10 @@ class Compiled:
         return self._in_program
 
 
-def _pack(items: Sequence[Compiled]) -> Vec:
-    """Concatenate the blocks of ``items`` into one program array and move each block into it."""
-    prog = np.zeros(sum(int(x.block.shape[0]) for x in items))
+def _pack(items: Sequence[Compiled], out: Vec | None = None) -> Vec:
+    """Concatenate the blocks of ``items`` into one program array (or into ``out``, which must
+    have the size) and move each block into it."""
+    prog = np.zeros(_size(items)) if out is None else out
     i = 0
     for x in items:
         n = int(x.block.shape[0])
@@ -59,23 +60,35 @@ def _pack(items: Sequence[Compiled]) -> Vec:
     return prog
 
 
+def _size(items: Sequence[Compiled]) -> int:
+    return sum(int(x.block.shape[0]) for x in items)
+
+
 def compilable(obj: Any) -> bool:
     """Can ``obj`` join a program? (compiled, not in one already, and not opted out by ``fusable``)"""
     return isinstance(obj, Compiled) and not obj.in_program and bool(getattr(obj, "fusable", True))
 
 
 class PolicyProgram:
-    """Consecutive compiled policies of a primitive, run by one ``kernels.program_step`` call."""
+    """Consecutive compiled policies of a primitive, stepped by one kernel call.
+
+    ``P`` = [flags, held pose set-point (16)] + the blocks (the layout ``kernels.run_primitive``
+    takes for a primitive that is compiled whole); ``blocks`` is the view of the blocks.
+    """
 
     def __init__(self, policies: Sequence[Any]) -> None:
         self.policies = tuple(policies)
-        self.P = _pack(self.policies)  # the program array
+        head = kernels.PRIM_HEAD
+        self.P = np.zeros(head + _size(self.policies))
+        self.blocks = self.P[head:]
+        _pack(self.policies, self.blocks)
+        self.hold = self.P[1:head].reshape(4, 4)  # (4,4) view
 
     def step(self, p: Percept, t: float, c: Any) -> None:
-        kernels.program_step(self.P, p.O_T_EE, p.O_F_ext, t, c.buffer)
+        kernels.policy_step(self.blocks, p.skill_input, t, c.buffer)
 
     def done(self, p: Percept, t: float) -> bool:
-        return bool(kernels.program_done(self.P, t))
+        return bool(kernels.policy_done(self.blocks, t))
 
 
 class ConditionProgram:
@@ -90,9 +103,19 @@ class ConditionProgram:
             n += 1
         self.errors_compiled = tuple(errors[:n])
         self.errors_python = tuple(errors[n:])
-        self.E = _pack(self.errors_compiled)
-        seen = {id(e) for e in self.errors_compiled}
-        fused = [s for s in successes if compilable(s) and id(s) not in seen]
-        fused_ids = {id(s) for s in fused}
-        self.successes_python = tuple(s for s in successes if id(s) not in fused_ids)
-        self.S = _pack(fused)
+        fused: list[Any] = []
+        for s in successes:
+            if compilable(s) and s not in self.errors_compiled and s not in fused:
+                fused.append(s)
+        self.successes_python = tuple(s for s in successes if not any(s is f for f in fused))
+        # Q = [start of the success blocks, cost terms (6), error blocks…, success blocks…]
+        head, n_err = kernels.Q_HEAD, _size(self.errors_compiled)
+        self.Q = np.zeros(head + n_err + _size(fused))
+        self.Q[kernels.Q_SUC] = head + n_err
+        self.E = _pack(self.errors_compiled, self.Q[head : head + n_err])
+        self.S = _pack(fused, self.Q[head + n_err :])
+        self.costs = self.Q[kernels.Q_COSTS : kernels.Q_COSTS + 6]  # CostAccumulator's state
+
+    def check(self, p: Percept, t: float) -> int:
+        """``kernels.skill_checks`` on this program (see there for the result)."""
+        return int(kernels.skill_checks(self.Q, p.skill_input, t))

@@ -117,10 +117,10 @@ class CostAccumulator:
         self._s = np.zeros(6)  # [t_first, t_prev, ∫‖f‖dt, max ‖f‖, ∫‖τ‖dt, max ‖τ‖]
         self.reset(0.0)
 
-    @property
-    def state(self) -> np.ndarray:
-        """(6,) the accumulator array (updated in place by the compiled skill checks)."""
-        return self._s
+    def bind(self, state: np.ndarray) -> None:
+        """Keep the terms in ``state`` (6,), a view the compiled skill checks update in place."""
+        state[:] = self._s
+        self._s = state
 
     def reset(self, t: float) -> None:
         self._s[:] = (t, t, 0.0, 0.0, 0.0, 0.0)

@@ -148,6 +148,7 @@ class Skill:
         self._err: list[Condition] = []
         self._suc: list[Condition] = []
         self._checks = ConditionProgram([], [])
+        self._fast: Primitive | None = None  # the active primitive, if the cycle is one kernel call
         self._visited: list[str] = []
         self._costs = CostAccumulator()
         self._t_start = 0.0
@@ -207,6 +208,7 @@ class Skill:
         ) + self.error_conditions(p)
         self._suc = self.success_conditions(p)
         self._checks = ConditionProgram(self._err, self._suc)  # error + success checks, one call
+        self._costs.bind(self._checks.costs)
         self._graph = self.graph(p)
         for cond in (*self._pre, *self._err, *self._suc):
             cond.initialize(p, t)
@@ -228,12 +230,22 @@ class Skill:
         t = p.time_s
         if c.gripper is not None:
             c.gripper = None
+        prim = self._fast
+        if prim is not None:  # everything compiled: the whole cycle is one kernel call
+            r = sk.skill_step(self._checks.Q, prim.program, p.skill_input, t, c.buffer)
+            if r == -1:
+                return c
+            if r <= -10:
+                return self._terminate(p, t, SE, "command_contradiction", prim.contradiction(-10 - r, c))
+            # an error, success or the end of the primitive: the generic path below decides
+            # (its checks at the same t repeat the kernel's idempotently)
+        return self._cycle(p, t, c)
+
+    def _cycle(self, p: Percept, t: float, c: Command) -> Command:
+        """The generic s_π cycle (Alg. 2) for any mix of compiled and Python conditions/policies."""
         # costs, C_err (any) and C_suc (all) of the compiled conditions in one call, then the rest
         chk = self._checks
-        r = sk.skill_checks(
-            chk.E, chk.S, self._costs.state, p.O_T_EE, p.O_F_ext, p.tau_ext,
-            1.0 if p.gripper_grasped else 0.0, t,
-        )  # fmt: skip
+        r = chk.check(p, t)
         if r >= 0:
             cond = chk.errors_compiled[r]
             cond.check(p, t)  # lets a fused condition say which of its parts fired
@@ -249,6 +261,8 @@ class Skill:
                         ok = False
                         break
             self.success = ok
+            if ok:
+                self._fast = None  # success latched (terminate_on_success False): generic path
         graph, active = self._graph, self.active
         if graph is None or active is None:
             raise SkillError(f"skill {self.name}: cycle in s_pi without an active primitive")
@@ -310,6 +324,15 @@ class Skill:
         self.command.K_x[...] = self.params.vector("K_x")
         self._graph.enter(prim, p, t, self.command)
         self.active = prim
+        chk = self._checks
+        fast = (
+            prim.compiled
+            and not chk.errors_python
+            and not chk.successes_python
+            and all(tr.condition is None for tr in self._graph.edges[prim.name])
+            and not (self.success and not self.terminate_on_success)
+        )
+        self._fast = prim if fast else None
         self._visited.append(prim.name)
 
     def _terminate(self, p: Percept, t: float, state: str, code: str = "", message: str = "") -> Command:

@@ -62,7 +62,7 @@ class _Wiggle(Compiled, ch.Policy):
         self._pl[sk.LW_T0S] = t
 
     def step(self, p: Percept, t: float, c: Command) -> None:
-        sk.program_step(self.block, p.O_T_EE, p.O_F_ext, t, c.buffer)
+        sk.policy_step(self.block, p.skill_input, t, c.buffer)
 
     def signal(self, i: int, t: float) -> float:
         """w_i(t) for axis i (the wiggle itself, for analysis and tests)."""

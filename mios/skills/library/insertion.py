@@ -160,10 +160,10 @@ class AxialFollow(Compiled, ch.Policy):
         self._pl[sk.AX_TPREV] = t
 
     def step(self, p: Percept, t: float, c: Command) -> None:
-        sk.program_step(self.block, p.O_T_EE, p.O_F_ext, t, c.buffer)
+        sk.policy_step(self.block, p.skill_input, t, c.buffer)
 
     def done(self, p: Percept, t: float) -> bool:
-        return bool(sk.program_done(self.block, t))
+        return bool(sk.policy_done(self.block, t))
 
 
 class SpiralSearch(Compiled, ch.Policy):
@@ -221,7 +221,7 @@ class SpiralSearch(Compiled, ch.Policy):
         return float(r), float(th)
 
     def step(self, p: Percept, t: float, c: Command) -> None:
-        sk.program_step(self.block, p.O_T_EE, p.O_F_ext, t, c.buffer)
+        sk.policy_step(self.block, p.skill_input, t, c.buffer)
 
 
 class Insertion(Skill):
