@@ -3,13 +3,15 @@ success rate and execution time over seeded resets of its scene (like the thesis
 
 1. Per-cycle cost (µs, median / p99) of a full core-loop step (percept → activity → safety →
    controller → MuJoCo step) in free space: holding pose with no skill (the bare loop), and the
-   same with a running skill — ``move`` (a slow p2p motion) and the heaviest library primitive, the
+   same with a running skill (each on its own body; the loops are stepped in interleaved chunks so
+   drifts of the machine hit all alike) — ``move`` (a slow p2p motion) and the heaviest library primitive, the
    ``insertion`` skill's insert phase (axial follow, spiral search, stiffness, push, wiggle), aimed
    at a goal 20 cm away so it never touches anything. Overhead = skill median − bare median; the
    skill's own ``cycle`` is also timed inside the loop.
 2. Success table: every available library skill in its scene over N seeded resets. Success counts
    only when the skill says so *and* the scene's physics agrees (peg depth, key depth, lock angle,
-   button travel, …). Times are sim-time execution times of the successful runs.
+   button travel, …). Times are sim-time execution times of the successful runs; "cycle" is the
+   wall time of the skill's own ``cycle`` over all cycles of all runs (in the real loop).
    - ``insertion`` / ``extraction``: scene ``insertion`` (random ±2 mm hole offsets), N = ``--n``;
      extraction runs after each successful insertion;
    - ``move`` / ``move_to_contact``: scene ``insertion`` (to ``hole_approach`` / onto the hole),
@@ -138,9 +140,14 @@ def cycle_cost(n: int, chunk: int = 50) -> None:
 
 
 # ---- 2. success table ----------------------------------------------------------------------------
+# wall times (ns) of the skill cycles of the last ``execute`` (read by Stats.add)
+LAST_CYCLES: list[int] = []
+
+
 class Stats:
     def __init__(self) -> None:
         self.rows: dict[tuple[str, str], list[tuple[bool, float, float]]] = defaultdict(list)
+        self.cycles: dict[tuple[str, str], list[int]] = defaultdict(list)
         self.notes: list[str] = []
 
     def add(self, skill: str, scene: str, res: SkillResult | None, physical: bool) -> bool:
@@ -148,11 +155,16 @@ class Stats:
         t = res.duration_s if res is not None else math.nan
         f = res.cost.get("contact_force_max", math.nan) if res is not None else math.nan
         self.rows[(skill, scene)].append((ok, t, f))
+        self.cycles[(skill, scene)] += LAST_CYCLES
+        LAST_CYCLES.clear()
         return ok
 
     def print(self) -> None:
-        head = ("skill", "scene", "N", "success", "time (s)", "max |f_ext| (N)")
-        print(f"{head[0]:16s} {head[1]:11s} {head[2]:>4s} {head[3]:>8s} {head[4]:>15s} {head[5]:>16s}")
+        head = ("skill", "scene", "N", "success", "time (s)", "max |f_ext| (N)", "cycle med/p99 (µs)")
+        print(
+            f"{head[0]:16s} {head[1]:11s} {head[2]:>4s} {head[3]:>8s} {head[4]:>15s} {head[5]:>16s} "
+            f"{head[6]:>19s}"
+        )
         for (skill, scene), runs in self.rows.items():
             good = [(t, f) for ok, t, f in runs if ok]
             rate = 100.0 * len(good) / len(runs)
@@ -162,13 +174,16 @@ class Stats:
                 tt, ff = f"{ts.mean():6.2f} ± {ts.std():5.2f}", f"{fs.mean():6.1f} ± {fs.std():4.1f}"
             else:
                 tt = ff = "-"
-            print(f"{skill:16s} {scene:11s} {len(runs):4d} {rate:7.0f}% {tt:>15s} {ff:>16s}")
+            cyc = np.array(self.cycles[(skill, scene)]) / 1e3
+            cc = f"{np.median(cyc):6.1f} / {np.percentile(cyc, 99):5.1f}" if cyc.size else "-"
+            print(f"{skill:16s} {scene:11s} {len(runs):4d} {rate:7.0f}% {tt:>15s} {ff:>16s} {cc:>19s}")
         for note in self.notes:
             print(f"note: {note}")
 
 
 def execute(loop: CoreLoop, skill: Skill, limit_s: float = 60.0) -> SkillResult | None:
-    loop.start_activity(SkillActivity(skill))
+    LAST_CYCLES.clear()
+    loop.start_activity(TimedActivity(skill, LAST_CYCLES))
     for _ in range(round(limit_s / loop.body.dt_s)):
         if skill.finished:
             break

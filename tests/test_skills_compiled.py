@@ -15,8 +15,11 @@ import math
 import numpy as np
 import pytest
 
+from mios.body.mujoco_body import MujocoBody
 from mios.control.command import Command
+from mios.core.loop import CoreLoop
 from mios.core.percept import Percept
+from mios.core.skill_activity import SkillActivity
 from mios.skills.conditions import (
     DefaultErrors,
     DepthReached,
@@ -27,6 +30,7 @@ from mios.skills.conditions import (
     OutsideROI,
     PoseReached,
     Predicate,
+    TurnReached,
 )
 from mios.skills.geometry import matrix_from_rotvec
 from mios.skills.library.insertion import AxialFollow, SpiralSearch
@@ -40,6 +44,7 @@ from mios.skills.policies import (
 )
 from mios.skills.primitive import Primitive
 from mios.skills.program import ConditionProgram
+from mios.skills.registry import default_registry
 
 DT = 0.001
 
@@ -170,6 +175,17 @@ def test_compiled_conditions_match_their_definitions() -> None:
         assert ForceBelow(1.0, direction=n).check(p, 0.0) == (f @ n < 1.0)
         depth = DepthReached(n, 0.01, origin=(0.4, 0.0, 0.4))
         assert depth.check(p, 0.0) == ((p.O_T_EE[:3, 3] - (0.4, 0.0, 0.4)) @ n >= 0.01)
+        assert ForceAbove(3.0, direction=n, moment=True, absolute=True).check(p, 0.0) == (abs(m @ n) > 3.0)
+        turn = TurnReached(0.7, 0.3)
+        R0 = p.O_T_EE[:3, :3].copy()
+        turn.initialize(p, 0.0)
+        Rz = matrix_from_rotvec(0.0, 0.0, float(rng.uniform(0.0, 1.4)), np.eye(3))
+        Rt = matrix_from_rotvec(*rng.normal(0.0, 0.05, 3), np.eye(3))  # plus a small tilt
+        q = Percept()
+        q.O_T_EE[:3, :3] = R0 @ Rz @ Rt
+        Rr = R0.T @ q.O_T_EE[:3, :3]
+        z_turn = math.atan2(Rr[1, 0] - Rr[0, 1], Rr[0, 0] + Rr[1, 1])
+        assert turn.check(q, 0.0) == (abs(z_turn - 0.7) <= 0.3)
         lo, hi = (0.35, -0.05, 0.35), (0.45, 0.05, 0.45)
         out = bool(np.any(p.O_T_EE[:3, 3] < lo) or np.any(p.O_T_EE[:3, 3] > hi))
         assert OutsideROI(lo, hi).check(p, 0.0) == out
@@ -216,3 +232,62 @@ def test_fused_checks_keep_the_order_of_error_conditions() -> None:
     p.O_F_ext[2] = -50.0
     assert prog.check(p, 0.7) == 0  # DefaultErrors (index 0) fired
     assert prog.costs[3] == pytest.approx(50.0)  # and the cost terms were accumulated
+
+
+REG = default_registry()
+
+
+def generic(skill_cls: type) -> type:
+    """``skill_cls`` forced onto the generic (per-object, Python-driven) cycle."""
+
+    class Generic(skill_cls):  # type: ignore[misc, valid-type]
+        def _enter(self, prim, p, t):  # type: ignore[no-untyped-def]
+            super()._enter(prim, p, t)
+            self._fast = None
+
+    return Generic
+
+
+def run_skill(scene: str, skill_cls: type, roles: dict[str, str], seed: int):  # type: ignore[no-untyped-def]
+    body = MujocoBody(scene)
+    objects = body.reset(seed=seed)["objects"]
+    loop = CoreLoop(body)
+    skill = skill_cls({role: objects[name] for role, name in roles.items()})
+    loop.start_activity(SkillActivity(skill))
+    commands, one_call = [], 0
+    for _ in range(12000):
+        one_call += skill._fast is not None
+        loop.step()
+        commands.append(skill.command.buffer.copy())
+        if skill.finished:
+            break
+    return commands, skill.result, body.scene_metrics(), one_call
+
+
+@pytest.mark.parametrize(
+    ("scene", "skill", "roles"),
+    [
+        ("insertion", "insertion", {"Container": "hole", "Approach": "hole_approach"}),  # all compiled
+        ("insertion", "move_to_contact", {"Goal": "hole"}),  # a Python success condition
+        ("task_board", "grab", {"Object": "key"}),  # Python errors/success, a gripper primitive
+    ],
+)
+def test_one_call_cycle_equals_the_generic_cycle_over_real_physics(scene, skill, roles) -> None:
+    cls = REG.get(skill)
+    fast_cmds, fast_res, _, n_fast = run_skill(scene, cls, roles, seed=4)
+    slow_cmds, slow_res, _, n_slow = run_skill(scene, generic(cls), roles, seed=4)
+    assert fast_res.success, fast_res.error
+    assert n_fast > 0.2 * len(fast_cmds) and n_slow == 0  # the paths compared are the two paths
+    assert len(fast_cmds) == len(slow_cmds)
+    for k, (a, b) in enumerate(zip(fast_cmds, slow_cmds, strict=True)):
+        assert np.array_equal(a, b), f"cycle {k}"
+    assert fast_res.duration_s == slow_res.duration_s and dict(fast_res.cost) == dict(slow_res.cost)
+    assert fast_res.primitives == slow_res.primitives
+
+
+def test_insertion_runs_its_insert_phase_in_one_call() -> None:
+    _, res, m, n_fast = run_skill(
+        "insertion", REG.get("insertion"), {"Container": "hole", "Approach": "hole_approach"}, seed=2
+    )
+    assert res.success and m["peg_depth"] >= m["hole_depth"] - 0.0015
+    assert res.primitives == ("approach", "contact", "insert") and n_fast > 0

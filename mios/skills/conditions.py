@@ -135,7 +135,9 @@ class Timeout(Compiled, Condition):
 class ForceAbove(Compiled, Condition):
     """‖f_ext‖ > threshold_N, or the component along ``direction`` (base frame, unit) if given.
 
-    ``moment=True`` uses the moment part [Nm] instead of the force part [N].
+    ``moment=True`` uses the moment part [Nm] instead of the force part [N]; ``absolute=True`` the
+    magnitude of the component along ``direction``; ``label`` names the measured quantity in the
+    reason.
     """
 
     code = "force_above"
@@ -149,8 +151,12 @@ class ForceAbove(Compiled, Condition):
         direction: Sequence[float] | None = None,
         moment: bool = False,
         code: str | None = None,
+        absolute: bool = False,
+        label: str | None = None,
     ) -> None:
         self.threshold = float(threshold)
+        self.absolute = bool(absolute)
+        self.label = label
         self.offset = 3 if moment else 0
         self.unit = "Nm" if moment else "N"
         self.direction: tuple[float, float, float] | None = None
@@ -168,6 +174,7 @@ class ForceAbove(Compiled, Condition):
         if self.direction is not None:
             pl[sk.FA_HASDIR] = 1.0
             pl[sk.FA_DIR : sk.FA_DIR + 3] = self.direction
+        pl[sk.FA_ABS] = float(self.absolute)
 
     def measure(self, p: Percept) -> float:
         f = p.O_F_ext
@@ -176,7 +183,8 @@ class ForceAbove(Compiled, Condition):
         if self.direction is None:
             return math.sqrt(fx * fx + fy * fy + fz * fz)
         dx, dy, dz = self.direction
-        return fx * dx + fy * dy + fz * dz
+        along = fx * dx + fy * dy + fz * dz
+        return abs(along) if self.absolute else along
 
     def check(self, p: Percept, t: float) -> bool:
         return _kernel_check(self, p, t) > 0
@@ -185,6 +193,7 @@ class ForceAbove(Compiled, Condition):
         what = "|f_ext|" if self.direction is None else "f_ext along the contact direction"
         if self.offset:
             what = what.replace("f_ext", "m_ext")
+        what = self.label or what
         return f"{what} = {self.measure(p):.2f} {self.unit} > {self.threshold:g} {self.unit}"
 
 
@@ -348,6 +357,37 @@ class DepthReached(Compiled, Condition):
 
     def reason(self, p: Percept, t: float) -> str:
         return f"depth {self.depth(p):.4f} m >= {self.depth_m:g} m"
+
+
+class TurnReached(Compiled, Condition):
+    """|∠_z(R_0ᵀ R_EE) − angle| ≤ tol_rad: the end effector turned by ``angle`` about its own z axis
+    (the tool axis) since ``initialize``, measured as atan2 of the z-rotation part of R_0ᵀ R_EE."""
+
+    code = "turned"
+    OP = sk.CD_TURN
+    SIZE = sk.TR_SIZE
+
+    def __init__(self, angle_rad: float, tol_rad: float) -> None:
+        if not (math.isfinite(angle_rad) and tol_rad >= 0.0):
+            raise ValueError("angle_rad must be finite and tol_rad >= 0")
+        self.angle_rad, self.tol_rad = float(angle_rad), float(tol_rad)
+        self._init_block()
+        self._pl[sk.TR_R0 : sk.TR_R0 + 9] = np.eye(3).ravel()
+        self._pl[sk.TR_ANGLE], self._pl[sk.TR_TOL] = self.angle_rad, self.tol_rad
+
+    def initialize(self, p: Percept, t: float) -> None:
+        self._pl[sk.TR_R0 : sk.TR_R0 + 9] = p.O_T_EE[:3, :3].ravel()
+
+    def achieved(self, p: Percept) -> float:
+        """The measured turn (rad) about the tool z axis since ``initialize``."""
+        Rr = self._pl[sk.TR_R0 : sk.TR_R0 + 9].reshape(3, 3).T @ p.O_T_EE[:3, :3]
+        return math.atan2(float(Rr[1, 0] - Rr[0, 1]), float(Rr[0, 0] + Rr[1, 1]))
+
+    def check(self, p: Percept, t: float) -> bool:
+        return _kernel_check(self, p, t) > 0
+
+    def reason(self, p: Percept, t: float) -> str:
+        return f"measured turn {self.achieved(p):.3f} rad; goal {self.angle_rad:g} ± {self.tol_rad:g} rad"
 
 
 class Grasped(Compiled, Condition):

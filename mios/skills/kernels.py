@@ -378,6 +378,7 @@ def primitive_step(PP: np.ndarray, T: np.ndarray, F: np.ndarray, t: float, C: np
 
 # ---- condition opcodes and payload layouts -----------------------------------------------------
 CD_DEFAULT, CD_POSE, CD_GRASPED, CD_LOST, CD_TIMEOUT, CD_FORCE, CD_ROI, CD_DEPTH = 1, 2, 3, 4, 5, 6, 7, 8
+CD_TURN = 9
 # DefaultErrors: f_max², m_max², ROI lo (3), hi (3), t_start, t_max
 DE_F2, DE_M2, DE_LO, DE_HI, DE_T0S, DE_TMAX = 0, 1, 2, 5, 8, 9
 DE_SIZE = 10
@@ -387,15 +388,19 @@ PR_SIZE = 16
 # Timeout: t_start, duration
 TO_T0S, TO_DUR = 0, 1
 TO_SIZE = 2
-# ForceAbove/Below: threshold, offset (0 force / 3 moment), has direction, direction (3), below
-FA_THR, FA_OFF, FA_HASDIR, FA_DIR, FA_BELOW = 0, 1, 2, 3, 6
-FA_SIZE = 7
+# ForceAbove/Below: threshold, offset (0 force / 3 moment), has direction, direction (3), below,
+# absolute (|component along the direction|)
+FA_THR, FA_OFF, FA_HASDIR, FA_DIR, FA_BELOW, FA_ABS = 0, 1, 2, 3, 6, 7
+FA_SIZE = 8
 # InsideROI/OutsideROI: lo (3), hi (3), outside
 RO_LO, RO_HI, RO_OUT = 0, 3, 6
 RO_SIZE = 7
 # DepthReached: axis (3), depth, origin (3)
 DR_AXIS, DR_DEPTH, DR_ORIGIN = 0, 3, 4
 DR_SIZE = 7
+# TurnReached: R_0 (9, row-major), angle, tol
+TR_R0, TR_ANGLE, TR_TOL = 0, 9, 10
+TR_SIZE = 11
 
 
 @nb.njit(**_JIT)
@@ -440,6 +445,8 @@ def condition_value(P: np.ndarray, i: int, T: np.ndarray, F: np.ndarray, grasped
         fx, fy, fz = F[o], F[o + 1], F[o + 2]
         if P[b + FA_HASDIR] != 0.0:
             m = fx * P[b + FA_DIR] + fy * P[b + FA_DIR + 1] + fz * P[b + FA_DIR + 2]
+            if P[b + FA_ABS] != 0.0:
+                m = abs(m)
         else:
             m = math.sqrt(fx * fx + fy * fy + fz * fz)
         if P[b + FA_BELOW] != 0.0:
@@ -456,6 +463,17 @@ def condition_value(P: np.ndarray, i: int, T: np.ndarray, F: np.ndarray, grasped
         for k in range(3):
             d += (T[k, 3] - P[b + DR_ORIGIN + k]) * P[b + DR_AXIS + k]
         return 1 if d >= P[b + DR_DEPTH] else 0
+    if op == CD_TURN:
+        # Rr = R_0ᵀ R: the entries (0,0), (0,1), (1,0), (1,1)
+        r00 = r01 = r10 = r11 = 0.0
+        for k in range(3):
+            a0, a1 = P[b + TR_R0 + 3 * k], P[b + TR_R0 + 3 * k + 1]
+            r00 += a0 * T[k, 0]
+            r01 += a0 * T[k, 1]
+            r10 += a1 * T[k, 0]
+            r11 += a1 * T[k, 1]
+        turned = math.atan2(r10 - r01, r00 + r11)
+        return 1 if abs(turned - P[b + TR_ANGLE]) <= P[b + TR_TOL] else 0
     return 0
 
 
@@ -531,16 +549,17 @@ def skill_checks(Q: np.ndarray, X: np.ndarray, t: float) -> int:
 
 
 @nb.njit(**_JIT)
-def skill_step(Q: np.ndarray, PP: np.ndarray, X: np.ndarray, t: float, C: np.ndarray) -> int:
-    """A whole skill cycle in s_π when all its conditions and its active primitive are compiled:
-    the checks of ``skill_checks``, then — if nothing ended or switched — the primitive's step.
+def skill_step(Q: np.ndarray, PP: np.ndarray, X: np.ndarray, t: float, C: np.ndarray, py_ok: int) -> int:
+    """A whole skill cycle in s_π when its active primitive is compiled: the checks of
+    ``skill_checks``, then — if nothing ended or switched — the primitive's step. ``py_ok`` says
+    whether the skill's Python success conditions (if any) hold; success needs them and all of Q's.
     Returns ≥ 0: that error condition holds; −2: the success condition holds; −3: the primitive
     is done (a transition or the terminal logic is due); −1: stepped; ≤ −10: stepped and F_d
     contradicts on axis −10 − r. On every return but −1 and ≤ −10 nothing was stepped, and a
     repeated check at the same t is idempotent (so the caller may redo the cycle generically)."""
     T, F, tau, g = _inputs(X)
     r = _checks(Q, T, F, tau, g, t)
-    if r != -1:
+    if r >= 0 or (r == -2 and py_ok != 0):
         return r
     if program_done(PP, PRIM_HEAD, t):
         return -3

@@ -231,8 +231,17 @@ class Skill:
         if c.gripper is not None:
             c.gripper = None
         prim = self._fast
-        if prim is not None:  # everything compiled: the whole cycle is one kernel call
-            r = sk.skill_step(self._checks.Q, prim.program, p.skill_input, t, c.buffer)
+        if prim is not None:  # a compiled primitive: checks and step in one kernel call
+            chk = self._checks
+            for cond in chk.errors_python:
+                if cond.check(p, t):  # the generic path reports it (or a compiled one first)
+                    return self._cycle(p, t, c)
+            py_ok = 1
+            for cond in chk.successes_python:
+                if not cond.check(p, t):
+                    py_ok = 0
+                    break
+            r = sk.skill_step(chk.Q, prim.program, p.skill_input, t, c.buffer, py_ok)
             if r == -1:
                 return c
             if r <= -10:
@@ -324,11 +333,8 @@ class Skill:
         self.command.K_x[...] = self.params.vector("K_x")
         self._graph.enter(prim, p, t, self.command)
         self.active = prim
-        chk = self._checks
         fast = (
             prim.compiled
-            and not chk.errors_python
-            and not chk.successes_python
             and all(tr.condition is None for tr in self._graph.edges[prim.name])
             and not (self.success and not self.terminate_on_success)
         )

@@ -17,7 +17,7 @@ import math
 import numpy as np
 
 from mios.core.percept import Percept
-from mios.skills.conditions import Condition, Predicate
+from mios.skills.conditions import Condition, ForceAbove, TurnReached
 from mios.skills.geometry import matrix_from_rotvec
 from mios.skills.library.grab import keep_posture
 from mios.skills.parameters import ParamSpec, merge_specs
@@ -68,7 +68,6 @@ class Turn(Skill):
         keep_posture(self.command, p)
         prm = self.params
         self.R0 = p.O_T_EE[:3, :3].copy()  # (3,3) orientation at the start
-        self.tool_axis = self.R0[:, 2].copy()  # (3,) base frame
         goal = p.O_T_EE.copy()
         Rz = np.eye(3)
         matrix_from_rotvec(0.0, 0.0, prm.scalar("angle"), Rz)
@@ -85,29 +84,21 @@ class Turn(Skill):
     def achieved(self, p: Percept) -> float:
         return tool_z_angle(self.R0, p.O_T_EE[:3, :3])
 
-    def _moment_about_tool(self, p: Percept) -> float:
-        m, a = p.O_F_ext, self.tool_axis
-        return abs(float(m[3]) * a[0] + float(m[4]) * a[1] + float(m[5]) * a[2])
-
     def error_conditions(self, p: Percept) -> list[Condition]:
-        limit = self.params.scalar("m_turn_max_Nm")
+        # |m_ext · tool axis| > m_turn_max (the tool axis at the start: the skill's first Ω)
         return [
-            Predicate(
-                lambda p, t: self._moment_about_tool(p) > limit,
-                "turn_blocked",
-                f"the moment about the tool axis exceeded {limit:g} Nm: the turn is blocked",
+            ForceAbove(
+                self.params.scalar("m_turn_max_Nm"),
+                direction=tuple(p.O_T_EE[:3, 2].tolist()),
+                moment=True,
+                absolute=True,
+                code="turn_blocked",
+                label="the moment about the tool axis (the turn is blocked)",
             )
         ]
 
     def success_conditions(self, p: Percept) -> list[Condition]:
-        angle, tol = self.params.scalar("angle"), self.params.scalar("tol_rad")
-        return [
-            Predicate(
-                lambda p, t: abs(self.achieved(p) - angle) <= tol,
-                "turned",
-                f"measured turn within {tol:g} rad of {angle:g} rad",
-            )
-        ]
+        return [TurnReached(self.params.scalar("angle"), self.params.scalar("tol_rad"))]
 
     def heuristic(self, p: Percept) -> float:
         return abs(self.achieved(p) - self.params.scalar("angle"))
