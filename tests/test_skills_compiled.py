@@ -20,6 +20,7 @@ from mios.control.command import Command
 from mios.core.loop import CoreLoop
 from mios.core.percept import Percept
 from mios.core.skill_activity import SkillActivity
+from mios.skills import kernels as sk
 from mios.skills.conditions import (
     DefaultErrors,
     DepthReached,
@@ -291,3 +292,12 @@ def test_insertion_runs_its_insert_phase_in_one_call() -> None:
     )
     assert res.success and m["peg_depth"] >= m["hole_depth"] - 0.0015
     assert res.primitives == ("approach", "contact", "insert") and n_fast > 0
+
+
+def test_the_loop_warms_the_skill_kernels_up_with_the_argument_types_of_real_skills() -> None:
+    # CoreLoop() compiles/loads the kernels; real skills then call them with the same types, so
+    # no compile (seconds) or cache load (~0.3 s) ever happens inside a 1 kHz cycle
+    run_skill("task_board", REG.get("grab"), {"Object": "key"}, seed=1)
+    run_skill("insertion", REG.get("insertion"), {"Container": "hole", "Approach": "hole_approach"}, seed=1)
+    for kernel in sk.ENTRY_POINTS:
+        assert len(kernel.signatures) == 1, (kernel, kernel.signatures)

@@ -30,6 +30,7 @@ from mios.model.panda import PandaModel
 from mios.safety.limits import SafetyLimits
 from mios.safety.stage1 import CommandSafety
 from mios.safety.stage2 import TorqueSafety
+from mios.skills import kernels as skill_kernels
 
 log = logging.getLogger("mios.core")
 
@@ -64,6 +65,8 @@ class CoreLoop:
         self.fault: Fault | None = None
         self.cycles = 0
         self._zero_tau = np.zeros(N_JOINTS)  # what a stopped arm is sent (the brakes hold it)
+        # the skill engine's kernels are ready before the first cycle, not at the first skill's
+        skill_kernels.warm_up(self.idle.command.buffer.shape[0])
         self.restart()
 
     # --- state -----------------------------------------------------------------------------------

@@ -565,3 +565,29 @@ def skill_step(Q: np.ndarray, PP: np.ndarray, X: np.ndarray, t: float, C: np.nda
         return -3
     axis = primitive_step(PP, T, F, t, C)
     return -1 if axis < 0 else -10 - axis
+
+
+ENTRY_POINTS = (
+    policy_step, policy_done, run_primitive, primitive_done, condition_check, skill_checks,
+    skill_step, spiral_radius_angle,
+)  # fmt: skip
+
+
+def warm_up(command_size: int) -> None:
+    """Compile (or load from numba's disk cache) every entry point with the argument types of
+    the real calls, so no skill's first cycle stalls the 1 kHz loop (a cold compile takes
+    seconds, a cache load a few hundred ms). Empty programs: nothing is evaluated."""
+    X = np.zeros(X_TAU + 7)
+    C = np.zeros(command_size)
+    PP = np.zeros(PRIM_HEAD)
+    Q = np.zeros(Q_HEAD)
+    Q[Q_SUC] = Q_HEAD
+    empty = np.zeros(0)
+    policy_step(empty, X, 0.0, C)
+    policy_done(empty, 0.0)
+    run_primitive(PP, X, 0.0, C)
+    primitive_done(PP, 0.0)
+    condition_check(np.zeros(2), X, 0.0)
+    skill_checks(Q, X, 0.0)
+    skill_step(Q, PP, X, 0.0, C, 1)
+    spiral_radius_angle(np.zeros(SP_SIZE), 0, 0.0)
