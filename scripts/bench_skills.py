@@ -6,8 +6,10 @@ success rate and execution time over seeded resets of its scene (like the thesis
    same with a running skill (each on its own body; the loops are stepped in interleaved chunks so
    drifts of the machine hit all alike) — ``move`` (a slow p2p motion) and the heaviest library primitive, the
    ``insertion`` skill's insert phase (axial follow, spiral search, stiffness, push, wiggle), aimed
-   at a goal 20 cm away so it never touches anything. Overhead = skill median − bare median; the
-   skill's own ``cycle`` is also timed inside the loop.
+   at a goal 20 cm away so it never touches anything, and ``grab``'s approach (gripper action and
+   p2p motion; the gripper policy and the skill's conditions are Python, run around the kernel)
+   on the task board. Overhead = skill median − the median of the bare loop of the same scene; the skill's own
+   ``cycle`` is also timed inside the loop.
 2. Success table: every available library skill in its scene over N seeded resets. Success counts
    only when the skill says so *and* the scene's physics agrees (peg depth, key depth, lock angle,
    button travel, …). Times are sim-time execution times of the successful runs; "cycle" is the
@@ -71,33 +73,60 @@ class FreeSpaceInsert(REG.get("insertion")):  # type: ignore[misc, valid-type]
         return ManipulationGraph([super().graph(p).nodes["insert"]])
 
 
+SkillFactory = Callable[[np.ndarray], Skill]  # from the start pose O_T_EE (4,4)
+
+
+def _move(T0: np.ndarray) -> Skill:
+    goal = T0.copy()
+    goal[0, 3] += 0.1  # 10 s at 1 cm/s
+    return REG.create("move", {"Goal": goal}, {"dX_d": [0.01, 0.1], "t_max_s": 600.0})
+
+
+def _insert(T0: np.ndarray) -> Skill:
+    far = T0.copy()
+    far[1, 3] += 0.2
+    params = {"t_max_s": 600.0, "dX_insert": [0.02, 0.2]}  # 10 s to the far goal
+    return FreeSpaceInsert({"Container": far, "Approach": T0}, params)
+
+
+def _grab(T0: np.ndarray) -> Skill:
+    # a gripper policy (Python) next to the compiled p2p motion, and Python conditions
+    obj = T0.copy()
+    obj[0, 3] += 0.1
+    obj[2, 3] -= 0.05  # approach_height_m below: the approach ends 10 cm away, in 10 s
+    return REG.create("grab", {"Object": obj}, {"dX_d": [0.01, 0.1], "t_max_s": 600.0})
+
+
+# (label, scene, skill or None for the scene's bare loop); a skill's overhead is taken against
+# the bare loop of its own scene
+CYCLE_CASES: tuple[tuple[str, str, SkillFactory | None], ...] = (
+    ("bare loop, holding pose", "insertion", None),
+    ("move (p2p at 1 cm/s)", "insertion", _move),
+    ("insertion, insert phase", "insertion", _insert),
+    ("bare loop, holding pose", "task_board", None),
+    ("grab, approach (+ Python parts)", "task_board", _grab),
+)
+
+
 def cycle_cost(n: int, chunk: int = 50) -> None:
-    """Bare loop and the loops running a skill, each on its own body, stepped in interleaved
-    chunks of ``chunk`` cycles (round robin) so that slow drifts of the machine (VM steal, CPU
+    """Bare loops and loops running a skill, each on its own body, stepped in interleaved chunks
+    of ``chunk`` cycles (round robin) so that slow drifts of the machine (VM steal, CPU
     frequency) hit all of them alike; medians over ``n`` cycles each."""
     if not 0 < n <= 9000:
         raise SystemExit("--cycles must be in 1..9000 (the benchmark skills run for 10 s)")
-    labels = ["bare loop, holding pose", "move (p2p at 1 cm/s)", "insertion, insert phase"]
     loops: list[CoreLoop] = []
-    inner: list[list[int] | None] = [None]
-    skills: list[Skill] = []
-    for k in range(len(labels)):
-        body = MujocoBody("insertion")
+    inner: list[list[int] | None] = []
+    skills: list[Skill | None] = []
+    for _, scene, make in CYCLE_CASES:
+        body = MujocoBody(scene)
         body.reset(seed=0)
         loop = CoreLoop(body)
         loops.append(loop)
-        T0 = loop.percept.O_T_EE.copy()
-        if k == 1:
-            goal = T0.copy()
-            goal[0, 3] += 0.1  # 10 s at 1 cm/s
-            skills.append(REG.create("move", {"Goal": goal}, {"dX_d": [0.01, 0.1], "t_max_s": 600.0}))
-        elif k == 2:
-            far = T0.copy()
-            far[1, 3] += 0.2
-            params = {"t_max_s": 600.0, "dX_insert": [0.02, 0.2]}  # 10 s to the far goal
-            skills.append(FreeSpaceInsert({"Container": far, "Approach": T0}, params))
-        else:
+        if make is None:
+            skills.append(None)
+            inner.append(None)
             continue
+        skills.append(make(loop.percept.O_T_EE.copy()))
         out: list[int] = []
         inner.append(out)
         loop.start_activity(TimedActivity(skills[-1], out))
@@ -116,24 +145,29 @@ def cycle_cost(n: int, chunk: int = 50) -> None:
                 t0 = clock()
                 loop.step()
                 out_k[i] = clock() - t0
-    for label, skill in zip(labels[1:], skills, strict=True):
-        if skill.finished:
+    for (label, _, _), skill in zip(CYCLE_CASES, skills, strict=True):
+        if skill is not None and skill.finished:
             raise SystemExit(f"benchmark skill {label} ended early: {skill.result}")
-    bare = float(np.median(steps[0])) / 1e3
+    bare = {
+        scene: float(np.median(steps[k])) / 1e3
+        for k, (_, scene, make) in enumerate(CYCLE_CASES)
+        if make is None
+    }
     print(f"Per-cycle cost, {n} cycles each, interleaved in chunks of {chunk} (µs)")
     print(
-        f"{'':34s} {'step med':>9s} {'step p99':>9s} {'overhead':>9s} {'cycle med':>10s} {'cycle p99':>10s}"
+        f"{'':30s} {'scene':11s} {'step med':>9s} {'step p99':>9s} {'overhead':>9s} {'cycle med':>10s} "
+        f"{'cycle p99':>10s}"
     )
-    for k, label in enumerate(labels):
+    for k, (label, scene, _) in enumerate(CYCLE_CASES):
         us = steps[k] / 1e3
         med, p99 = np.median(us), np.percentile(us, 99)
         lst = inner[k]
         if lst is None:
-            print(f"{label:34s} {med:9.1f} {p99:9.1f}")
+            print(f"{label:30s} {scene:11s} {med:9.1f} {p99:9.1f}")
             continue
         cyc = np.array(lst) / 1e3
         print(
-            f"{label:34s} {med:9.1f} {p99:9.1f} {med - bare:9.1f} {np.median(cyc):10.1f} "
+            f"{label:30s} {scene:11s} {med:9.1f} {p99:9.1f} {med - bare[scene]:9.1f} {np.median(cyc):10.1f} "
             f"{np.percentile(cyc, 99):10.1f}"
         )
     print()

@@ -21,6 +21,7 @@ from mios.core.loop import CoreLoop
 from mios.core.percept import Percept
 from mios.core.skill_activity import SkillActivity
 from mios.skills import kernels as sk
+from mios.skills import policy as ch
 from mios.skills.conditions import (
     DefaultErrors,
     DepthReached,
@@ -82,7 +83,11 @@ def test_cartesian_kernel_follows_ruckig_and_the_straight_line() -> None:
 
 
 class Noop(Policy):
-    """A Python policy: splits a primitive's compiled runs (and writes nothing)."""
+    """A Python policy on a numeric channel: splits a primitive's compiled runs (writes nothing)."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.claims = {ch.FORCE_AXES: ()}
 
     def step(self, p: Percept, t: float, c: Command) -> None:
         return None
@@ -271,6 +276,16 @@ def run_skill(scene: str, skill_cls: type, roles: dict[str, str], seed: int):  #
         ("insertion", "insertion", {"Container": "hole", "Approach": "hole_approach"}),  # all compiled
         ("insertion", "move_to_contact", {"Goal": "hole"}),  # a Python success condition
         ("task_board", "grab", {"Object": "key"}),  # Python errors/success, a gripper primitive
+        (
+            "cutting",
+            "cut",
+            {
+                "Approach": "cut_approach",
+                "Surface": "cut_surface",
+                "Goal": "cut_goal",
+                "Retract": "cut_retract",
+            },
+        ),  # force control, a measuring policy, Python conditions
     ],
 )
 def test_one_call_cycle_equals_the_generic_cycle_over_real_physics(scene, skill, roles) -> None:

@@ -440,36 +440,6 @@ def rotation_angle(R_a: np.ndarray, R_b: np.ndarray) -> float:
 
 
 @nb.njit(**_JIT)
-def straight_line_pose(
-    T0: np.ndarray,
-    u: np.ndarray,
-    s: float,
-    ds: float,
-    phi: float,
-    dphi: float,
-    R0: np.ndarray,
-    A: np.ndarray,
-    B: np.ndarray,
-    k_O: np.ndarray,
-    rotate: bool,
-    T_out: np.ndarray,
-    twist_out: np.ndarray,
-) -> None:
-    """Pose and twist along a straight line with a rotation about a fixed axis (Rodrigues):
-    p = p0 + s u, R = R0 + sin φ A + (1 − cos φ) B, twist = [ds u, dφ k_O]."""
-    for i in range(3):
-        T_out[i, 3] = T0[i, 3] + s * u[i]
-        twist_out[i] = ds * u[i]
-        twist_out[i + 3] = dphi * k_O[i]
-    if rotate:
-        sn = math.sin(phi)
-        cs = 1.0 - math.cos(phi)
-        for i in range(3):
-            for j in range(3):
-                T_out[i, j] = R0[i, j] + sn * A[i, j] + cs * B[i, j]
-
-
-@nb.njit(**_JIT)
 def accumulate_costs(state: np.ndarray, F_ext: np.ndarray, tau_ext: np.ndarray, t: float) -> None:
     """Cost terms over a skill's execution; ``state`` = [t_first, t_prev, ∫‖f‖dt, max ‖f‖,
     ∫‖τ_ext‖dt, max ‖τ_ext‖] (updated in place, once per cycle)."""

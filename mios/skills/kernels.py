@@ -34,6 +34,7 @@ C_TW, C_FD, C_FF, C_FAX = 16, 28, 34, 40
 
 # ---- policy opcodes and payload layouts --------------------------------------------------------
 OP_CART, OP_TWIST, OP_AXIAL, OP_SPIRAL, OP_WRENCH, OP_LWRENCH, OP_LTWIST, OP_STIFF = 1, 2, 3, 4, 5, 6, 7, 8
+OP_METER = 9
 
 # CartesianMotion: t_start, duration, rotate, done, rot_written, T0 (16), u (3), k_O (3), R0 (9),
 # A (9), B (9), goal (16), then two ruckig profiles (s, φ), each t_end (7), p (8), v (8), a (8), j (7)
@@ -67,6 +68,10 @@ LW_SIZE = 20
 
 # Stiffness: K_x (6) (written at configure; nothing per cycle)
 ST_SIZE = 6
+
+# ContactPathMeter (cut): normal (3), f_min, length, previous EE position (3); writes no command
+ME_N, ME_FMIN, ME_LEN, ME_PREV = 0, 3, 4, 5
+ME_SIZE = 8
 
 # a primitive's program: [flags, held pose set-point (16, row-major)] then the policy blocks
 PRIM_HEAD = 17
@@ -310,6 +315,19 @@ def ltwist_step(P: np.ndarray, b: int, t: float, C: np.ndarray) -> None:
 
 
 @nb.njit(**_JIT)
+def meter_step(P: np.ndarray, b: int, T: np.ndarray, F: np.ndarray) -> None:
+    """Adds the EE's travel ⊥ the normal while the force along it is ≥ f_min (nothing written)."""
+    n = b + ME_N
+    d0, d1, d2 = T[0, 3] - P[b + ME_PREV], T[1, 3] - P[b + ME_PREV + 1], T[2, 3] - P[b + ME_PREV + 2]
+    for k in range(3):
+        P[b + ME_PREV + k] = T[k, 3]
+    if F[0] * P[n] + F[1] * P[n + 1] + F[2] * P[n + 2] >= P[b + ME_FMIN]:
+        along = d0 * P[n] + d1 * P[n + 1] + d2 * P[n + 2]
+        t0, t1, t2 = d0 - along * P[n], d1 - along * P[n + 1], d2 - along * P[n + 2]
+        P[b + ME_LEN] += math.sqrt(t0 * t0 + t1 * t1 + t2 * t2)
+
+
+@nb.njit(**_JIT)
 def program_step(P: np.ndarray, i0: int, T: np.ndarray, F: np.ndarray, t: float, C: np.ndarray) -> None:
     """Step every policy block of program ``P`` from index ``i0`` on, in order."""
     i = i0
@@ -331,6 +349,8 @@ def program_step(P: np.ndarray, i0: int, T: np.ndarray, F: np.ndarray, t: float,
             lwrench_step(P, b, t, C)
         elif op == OP_LTWIST:
             ltwist_step(P, b, t, C)
+        elif op == OP_METER:
+            meter_step(P, b, T, F)
         i += int(P[i + 1])
 
 

@@ -73,9 +73,14 @@ class Primitive:
         self._wrench_d = any(ch.WRENCH_D in c for c in claims)
         self._hold = np.eye(4)  # (4,4) pose set-point held by the default PA
         self.t_start_s = 0.0
+        # gripper-only Python policies touch no numeric channel: they step after the others
+        self.side: tuple[Policy, ...] = tuple(
+            pol for pol in self.policies if not compilable(pol) and set(pol.claims) <= {ch.GRIPPER}
+        )
         self.segments = self._segments()
-        # one kernel for the whole cycle when every policy is compiled (flags: kernels.primitive_step)
-        only = self.segments[0] if len(self.segments) == 1 else None
+        # one kernel for the numeric part when all those policies are compiled (kernels.primitive_step)
+        numeric = self.segments[: len(self.segments) - len(self.side)]
+        only = numeric[0] if len(numeric) == 1 else None
         self._program = only if isinstance(only, PolicyProgram) else None
         self._flags = (
             (1 if self._wrench else 0)
@@ -90,10 +95,13 @@ class Primitive:
             self._hold = self._program.hold
 
     def _segments(self) -> list[Segment]:
-        """The step order as runs of compiled policies (one program each) and Python policies."""
+        """The step order as runs of compiled policies (one program each) and Python policies,
+        the gripper-only ones (``side``) last."""
         out: list[Segment] = []
         run: list[Policy] = []
         for pol in self.policies:
+            if pol in self.side:
+                continue
             if compilable(pol):
                 run.append(pol)
                 continue
@@ -103,11 +111,12 @@ class Primitive:
             out.append(pol)
         if run:
             out.append(PolicyProgram(run))
-        return out
+        return [*out, *self.side]
 
     @property
     def compiled(self) -> bool:
-        """True if the primitive's cycle runs as a single kernel call."""
+        """True if the primitive's numeric cycle runs as a single kernel call (the gripper-only
+        policies in ``side`` are stepped after it)."""
         return self._program is not None
 
     def initialize(self, p: Percept, t: float, c: Command) -> None:
@@ -137,6 +146,8 @@ class Primitive:
             if self._sets_cartesian and c.mode != CARTESIAN:
                 c.mode = CARTESIAN
             axis = sk.run_primitive(prog.P, p.skill_input, t, c.buffer)
+            for pol in self.side:
+                pol.step(p, t, c)
             return None if axis < 0 else self.contradiction(axis, c)
         if self._wrench:
             c.F_ff.fill(0.0)
@@ -164,7 +175,7 @@ class Primitive:
     def done(self, p: Percept, t: float) -> bool:
         prog = self._program
         if prog is not None:
-            return bool(sk.primitive_done(prog.P, t))
+            return bool(sk.primitive_done(prog.P, t)) and all(pol.done(p, t) for pol in self.side)
         return all(seg.done(p, t) for seg in self.segments)
 
     def __repr__(self) -> str:

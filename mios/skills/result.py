@@ -20,8 +20,6 @@ from typing import Any
 
 import numpy as np
 
-from mios.control import kernels
-from mios.core.percept import Percept
 from mios.errors import ValidationError
 
 S0, S_PI, SE, S1 = "s0", "s_pi", "se", "s1"
@@ -109,7 +107,8 @@ class SkillResult:
 
 
 class CostAccumulator:
-    """Per-cycle accumulation of the cost terms (one compiled call, no allocation)."""
+    """The cost terms of a skill run, accumulated per cycle by the compiled skill checks
+    (``kernels.skill_checks`` / ``skill_step``) in the array bound here; no allocation."""
 
     __slots__ = ("_s",)
 
@@ -124,9 +123,6 @@ class CostAccumulator:
 
     def reset(self, t: float) -> None:
         self._s[:] = (t, t, 0.0, 0.0, 0.0, 0.0)
-
-    def update(self, p: Percept, t: float) -> None:
-        kernels.accumulate_costs(self._s, p.O_F_ext, p.tau_ext, t)
 
     @property
     def t_first(self) -> float:

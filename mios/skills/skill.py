@@ -243,6 +243,8 @@ class Skill:
                     break
             r = sk.skill_step(chk.Q, prim.program, p.skill_input, t, c.buffer, py_ok)
             if r == -1:
+                for pol in prim.side:  # gripper-only policies
+                    pol.step(p, t, c)
                 return c
             if r <= -10:
                 return self._terminate(p, t, SE, "command_contradiction", prim.contradiction(-10 - r, c))

@@ -24,6 +24,7 @@ import numpy as np
 from mios.control.command import Command
 from mios.core.percept import Percept
 from mios.errors import ValidationError
+from mios.skills import kernels as sk
 from mios.skills.conditions import Condition, Grasped, ObjectLost, PoseReached, Predicate
 from mios.skills.library.common import motion_specs
 from mios.skills.library.grab import keep_posture
@@ -31,6 +32,7 @@ from mios.skills.parameters import ParamSpec, merge_specs
 from mios.skills.policies import CartesianMotion, ConstantWrench, MoveUntilContact, Stiffness
 from mios.skills.policy import Policy
 from mios.skills.primitive import ManipulationGraph, Primitive
+from mios.skills.program import Compiled
 from mios.skills.skill import COMMON_PARAMETERS, Skill, SkillSpec
 
 CUT_SPECS = (
@@ -64,28 +66,33 @@ CUT_SPECS = (
 )
 
 
-class ContactPathMeter(Policy):
+class ContactPathMeter(Compiled, Policy):
     """Measures the end effector's travel across the surface (⊥ ``normal``) while the normal force
-    (the robot pushing along ``normal``, base frame) is at least ``f_min_N``. Writes no command."""
+    (the robot pushing along ``normal``, base frame) is at least ``f_min_N``. Writes no command.
+    Compiled: ``kernels.meter_step``."""
+
+    OP = sk.OP_METER
+    SIZE = sk.ME_SIZE
 
     def __init__(self, normal: np.ndarray, f_min_N: float) -> None:
         super().__init__("contact_path")
         self.normal = normal  # (3,) unit, into the surface
         self.f_min_N = float(f_min_N)
-        self.length_m = 0.0
-        self._prev = np.zeros(3)
+        self._init_block()
+        self._pl[sk.ME_N : sk.ME_N + 3] = normal
+        self._pl[sk.ME_FMIN] = self.f_min_N
+
+    @property
+    def length_m(self) -> float:
+        """Travel across the surface under contact so far (m)."""
+        return float(self._pl[sk.ME_LEN])
 
     def initialize(self, p: Percept, t: float) -> None:
         super().initialize(p, t)
-        self._prev[...] = p.O_T_EE[:3, 3]
+        self._pl[sk.ME_PREV : sk.ME_PREV + 3] = p.O_T_EE[:3, 3]
 
     def step(self, p: Percept, t: float, c: Command) -> None:
-        pos = p.O_T_EE[:3, 3]
-        d = pos - self._prev
-        self._prev[...] = pos
-        if float(p.O_F_ext[:3] @ self.normal) >= self.f_min_N:
-            d_tan = d - float(d @ self.normal) * self.normal
-            self.length_m += float(np.linalg.norm(d_tan))
+        sk.policy_step(self.block, p.skill_input, t, c.buffer)
 
 
 class Cut(Skill):
