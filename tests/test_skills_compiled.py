@@ -28,6 +28,7 @@ from mios.skills.conditions import (
     ForceAbove,
     ForceBelow,
     Grasped,
+    JointsReached,
     ObjectLost,
     OutsideROI,
     PoseReached,
@@ -39,6 +40,7 @@ from mios.skills.library.insertion import AxialFollow, SpiralSearch
 from mios.skills.policies import (
     CartesianMotion,
     ConstantWrench,
+    JointMotion,
     LissajousTwist,
     LissajousWrench,
     Policy,
@@ -80,6 +82,28 @@ def test_cartesian_kernel_follows_ruckig_and_the_straight_line() -> None:
             assert np.linalg.norm(c.O_dP_EE_d[3:]) == pytest.approx(abs(dphi), abs=1e-12)
         m.step(p, 3.0 + m.duration_s, c)
         assert np.array_equal(c.O_T_EE_d, goal) and m.done(p, 3.0 + m.duration_s)
+
+
+def test_joint_kernel_follows_ruckig() -> None:
+    rng = np.random.default_rng(5)
+    p, c = Percept(), Command()
+    p.q[:] = rng.uniform(-1.0, 1.0, 7)
+    goal = p.q + rng.uniform(-0.8, 0.8, 7)
+    goal[3] = p.q[3]  # one joint stays: its profile is empty
+    m = JointMotion(goal, [1.0] * 7, [2.0] * 7, [20.0] * 7)
+    m.initialize(p, 1.0)
+    for tau in rng.uniform(0.0, m.duration_s, 50):
+        m.step(p, 1.0 + tau, c)
+        q, dq = m.at(1.0 + tau)
+        assert np.allclose(c.q_d, q, atol=1e-12) and np.allclose(c.dq_d, dq, atol=1e-12)
+        assert c.q_d[3] == p.q[3]
+    m.step(p, 1.0 + m.duration_s, c)
+    assert np.array_equal(c.q_d, goal) and np.all(c.dq_d == 0.0) and m.done(p, 1.0 + m.duration_s)
+    reached = JointsReached(goal, 0.01)
+    p.q[:] = goal + 0.009
+    assert reached.check(p, 0.0)
+    p.q[6] += 0.002
+    assert not reached.check(p, 0.0)
 
 
 class Noop(Policy):
@@ -254,11 +278,11 @@ def generic(skill_cls: type) -> type:
     return Generic
 
 
-def run_skill(scene: str, skill_cls: type, roles: dict[str, str], seed: int):  # type: ignore[no-untyped-def]
+def run_skill(scene: str, skill_cls: type, roles: dict[str, str], seed: int, params=None):  # type: ignore[no-untyped-def]
     body = MujocoBody(scene)
     objects = body.reset(seed=seed)["objects"]
     loop = CoreLoop(body)
-    skill = skill_cls({role: objects[name] for role, name in roles.items()})
+    skill = skill_cls({role: objects[name] for role, name in roles.items()}, params)
     loop.start_activity(SkillActivity(skill))
     commands, one_call = [], 0
     for _ in range(12000):
@@ -270,28 +294,31 @@ def run_skill(scene: str, skill_cls: type, roles: dict[str, str], seed: int):  #
     return commands, skill.result, body.scene_metrics(), one_call
 
 
+Q_AWAY = [0.2, -0.6, 0.1, -2.2, 0.1, 1.8, 0.6]  # a joint configuration near the start
+
+
+CUT_ROLES = {
+    "Approach": "cut_approach",
+    "Surface": "cut_surface",
+    "Goal": "cut_goal",
+    "Retract": "cut_retract",
+}
+
+
 @pytest.mark.parametrize(
-    ("scene", "skill", "roles"),
+    ("scene", "skill", "roles", "params"),
     [
-        ("insertion", "insertion", {"Container": "hole", "Approach": "hole_approach"}),  # all compiled
-        ("insertion", "move_to_contact", {"Goal": "hole"}),  # a Python success condition
-        ("task_board", "grab", {"Object": "key"}),  # Python errors/success, a gripper primitive
-        (
-            "cutting",
-            "cut",
-            {
-                "Approach": "cut_approach",
-                "Surface": "cut_surface",
-                "Goal": "cut_goal",
-                "Retract": "cut_retract",
-            },
-        ),  # force control, a measuring policy, Python conditions
+        ("insertion", "insertion", {"Container": "hole", "Approach": "hole_approach"}, None),  # all compiled
+        ("insertion", "move_to_contact", {"Goal": "hole"}, None),  # a Python success condition
+        ("insertion", "joint_move", {"Goal": "hole"}, {"q_goal": Q_AWAY}),  # joint mode
+        ("task_board", "grab", {"Object": "key"}, None),  # Python conditions, a gripper policy
+        ("cutting", "cut", CUT_ROLES, None),  # force control, a measuring policy, Python conditions
     ],
 )
-def test_one_call_cycle_equals_the_generic_cycle_over_real_physics(scene, skill, roles) -> None:
+def test_one_call_cycle_equals_the_generic_cycle_over_real_physics(scene, skill, roles, params) -> None:
     cls = REG.get(skill)
-    fast_cmds, fast_res, _, n_fast = run_skill(scene, cls, roles, seed=4)
-    slow_cmds, slow_res, _, n_slow = run_skill(scene, generic(cls), roles, seed=4)
+    fast_cmds, fast_res, _, n_fast = run_skill(scene, cls, roles, 4, params)
+    slow_cmds, slow_res, _, n_slow = run_skill(scene, generic(cls), roles, 4, params)
     assert fast_res.success, fast_res.error
     assert n_fast > 0.2 * len(fast_cmds) and n_slow == 0  # the paths compared are the two paths
     assert len(fast_cmds) == len(slow_cmds)

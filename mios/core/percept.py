@@ -51,12 +51,13 @@ class Percept:
     # body status
     body_error: str | None = None
     brakes_locked: bool = False
-    # (31,) flat buffer the compiled skill kernels read (set up in __post_init__)
+    # (38,) flat buffer the compiled skill kernels read (set up in __post_init__)
     skill_input: Vec = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         # what the compiled skill engine reads, as one flat buffer (kernels take it in one
-        # argument): [time_s, gripper_grasped, O_T_EE (16, row-major), O_F_ext (6), tau_ext (7)];
+        # argument): [time_s, gripper_grasped, O_T_EE (16, row-major), O_F_ext (6), tau_ext (7),
+        # q (7)];
         # the array fields are views into it and the two scalars are mirrored on assignment
         buf = np.zeros(SKILL_INPUT_SIZE)
         for name, start in _IN_VIEWS.items():
@@ -93,9 +94,9 @@ class Percept:
 
 
 # layout of Percept.skill_input (see mios.skills.kernels)
-IN_TIME, IN_GRASPED, IN_T, IN_F, IN_TAU = 0, 1, 2, 18, 24
-SKILL_INPUT_SIZE = 31
-_IN_VIEWS = {"O_T_EE": IN_T, "O_F_ext": IN_F, "tau_ext": IN_TAU}
+IN_TIME, IN_GRASPED, IN_T, IN_F, IN_TAU, IN_Q = 0, 1, 2, 18, 24, 31
+SKILL_INPUT_SIZE = 38
+_IN_VIEWS = {"O_T_EE": IN_T, "O_F_ext": IN_F, "tau_ext": IN_TAU, "q": IN_Q}
 
 _MEASURED = ("q", "dq", "tau_J", "tau_ext", "O_T_EE", "O_dP_EE", "O_F_ext")
 _MODEL = ("M", "c", "g", "J", "JJt_L")

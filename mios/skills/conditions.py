@@ -501,21 +501,33 @@ class Predicate(Condition):
         return self.text
 
 
-class JointsReached(Condition):
-    """max_i |q_i − q_goal,i| ≤ tol_rad; ``q_goal`` (7,) is read on every check."""
+class JointsReached(Compiled, Condition):
+    """max_i |q_i − q_goal,i| ≤ tol_rad, ``q_goal`` (7,). Copied into the block when the condition
+    is made; a writeable ``q_goal`` is re-read on every check (and not fused), like PoseReached's
+    target."""
 
     code = "joints_reached"
+    OP = sk.CD_JOINTS
+    SIZE = sk.JR_SIZE
 
     def __init__(self, q_goal: Vec, tol_rad: float) -> None:
+        if np.shape(q_goal) != (7,):
+            raise ValueError("q_goal must be 7 joint angles")
         self.q_goal = q_goal
         self.tol_rad = float(tol_rad)
+        self.fusable = not q_goal.flags.writeable
+        self._init_block()
+        self._pl[sk.JR_TOL] = self.tol_rad
+        self._pl[sk.JR_GOAL : sk.JR_GOAL + 7] = q_goal
 
     def error(self, p: Percept) -> float:
         q, g = p.q, self.q_goal
         return max(abs(float(q[i]) - float(g[i])) for i in range(len(g)))
 
     def check(self, p: Percept, t: float) -> bool:
-        return self.error(p) <= self.tol_rad
+        if not self.fusable:
+            self._pl[sk.JR_GOAL : sk.JR_GOAL + 7] = self.q_goal
+        return _kernel_check(self, p, t) > 0
 
     def reason(self, p: Percept, t: float) -> str:
         return f"max joint error {self.error(p):.4f} rad (tolerance {self.tol_rad:g} rad)"

@@ -24,17 +24,17 @@ import numba
 import numpy as np
 
 from mios.control.kernels import accumulate_costs
-from mios.core.percept import IN_F, IN_GRASPED, IN_T, IN_TAU, IN_TIME
+from mios.core.percept import IN_F, IN_GRASPED, IN_Q, IN_T, IN_TAU, IN_TIME
 
 nb: Any = numba
 _JIT = {"cache": True, "nogil": True, "fastmath": False, "error_model": "numpy"}
 
 # command buffer offsets (mios.control.command.ARRAY_FIELDS)
-C_TW, C_FD, C_FF, C_FAX = 16, 28, 34, 40
+C_TW, C_FD, C_FF, C_FAX, C_QD, C_DQD = 16, 28, 34, 40, 46, 53
 
 # ---- policy opcodes and payload layouts --------------------------------------------------------
 OP_CART, OP_TWIST, OP_AXIAL, OP_SPIRAL, OP_WRENCH, OP_LWRENCH, OP_LTWIST, OP_STIFF = 1, 2, 3, 4, 5, 6, 7, 8
-OP_METER = 9
+OP_METER, OP_JOINT = 9, 10
 
 # CartesianMotion: t_start, duration, rotate, done, rot_written, T0 (16), u (3), k_O (3), R0 (9),
 # A (9), B (9), goal (16), then two ruckig profiles (s, φ), each t_end (7), p (8), v (8), a (8), j (7)
@@ -73,10 +73,14 @@ ST_SIZE = 6
 ME_N, ME_FMIN, ME_LEN, ME_PREV = 0, 3, 4, 5
 ME_SIZE = 8
 
+# JointMotion: t_start, duration, done, q_goal (7), then seven ruckig profiles (one per joint)
+JM_T0S, JM_DUR, JM_DONE, JM_GOAL, JM_PROF = 0, 1, 2, 3, 10
+JM_SIZE = JM_PROF + 7 * PROF_SIZE
+
 # a primitive's program: [flags, held pose set-point (16, row-major)] then the policy blocks
 PRIM_HEAD = 17
-# Percept.skill_input: [time_s, gripper_grasped, O_T_EE (16), O_F_ext (6), tau_ext (7)]
-X_TIME, X_GRASPED, X_T, X_F, X_TAU = IN_TIME, IN_GRASPED, IN_T, IN_F, IN_TAU
+# Percept.skill_input: [time_s, gripper_grasped, O_T_EE (16), O_F_ext (6), tau_ext (7), q (7)]
+X_TIME, X_GRASPED, X_T, X_F, X_TAU, X_Q = IN_TIME, IN_GRASPED, IN_T, IN_F, IN_TAU, IN_Q
 
 
 @nb.njit(**_JIT)
@@ -315,6 +319,22 @@ def ltwist_step(P: np.ndarray, b: int, t: float, C: np.ndarray) -> None:
 
 
 @nb.njit(**_JIT)
+def joint_step(P: np.ndarray, b: int, t: float, C: np.ndarray) -> None:
+    """q_d, dq_d of a synchronised 7-DoF p2p motion (the goal verbatim at the end)."""
+    tau = t - P[b + JM_T0S]
+    if tau >= P[b + JM_DUR]:
+        for i in range(7):
+            C[C_QD + i] = P[b + JM_GOAL + i]
+            C[C_DQD + i] = 0.0
+        P[b + JM_DONE] = 1.0
+        return
+    for i in range(7):
+        q, dq = _profile_at(P, b + JM_PROF + i * PROF_SIZE, tau)
+        C[C_QD + i] = q
+        C[C_DQD + i] = dq
+
+
+@nb.njit(**_JIT)
 def meter_step(P: np.ndarray, b: int, T: np.ndarray, F: np.ndarray) -> None:
     """Adds the EE's travel ⊥ the normal while the force along it is ≥ f_min (nothing written)."""
     n = b + ME_N
@@ -351,6 +371,8 @@ def program_step(P: np.ndarray, i0: int, T: np.ndarray, F: np.ndarray, t: float,
             ltwist_step(P, b, t, C)
         elif op == OP_METER:
             meter_step(P, b, T, F)
+        elif op == OP_JOINT:
+            joint_step(P, b, t, C)
         i += int(P[i + 1])
 
 
@@ -367,6 +389,8 @@ def program_done(P: np.ndarray, i0: int, t: float) -> bool:
         if op == OP_TWIST and not twist_done(P, b):
             return False
         if op == OP_AXIAL and not axial_done(P, b, t):
+            return False
+        if op == OP_JOINT and not (P[b + JM_DONE] != 0.0 or t - P[b + JM_T0S] >= P[b + JM_DUR]):
             return False
         i += int(P[i + 1])
     return True
@@ -398,7 +422,7 @@ def primitive_step(PP: np.ndarray, T: np.ndarray, F: np.ndarray, t: float, C: np
 
 # ---- condition opcodes and payload layouts -----------------------------------------------------
 CD_DEFAULT, CD_POSE, CD_GRASPED, CD_LOST, CD_TIMEOUT, CD_FORCE, CD_ROI, CD_DEPTH = 1, 2, 3, 4, 5, 6, 7, 8
-CD_TURN = 9
+CD_TURN, CD_JOINTS = 9, 10
 # DefaultErrors: f_max², m_max², ROI lo (3), hi (3), t_start, t_max
 DE_F2, DE_M2, DE_LO, DE_HI, DE_T0S, DE_TMAX = 0, 1, 2, 5, 8, 9
 DE_SIZE = 10
@@ -418,13 +442,18 @@ RO_SIZE = 7
 # DepthReached: axis (3), depth, origin (3)
 DR_AXIS, DR_DEPTH, DR_ORIGIN = 0, 3, 4
 DR_SIZE = 7
+# JointsReached: q_goal (7), tol
+JR_GOAL, JR_TOL = 0, 7
+JR_SIZE = 8
 # TurnReached: R_0 (9, row-major), angle, tol
 TR_R0, TR_ANGLE, TR_TOL = 0, 9, 10
 TR_SIZE = 11
 
 
 @nb.njit(**_JIT)
-def condition_value(P: np.ndarray, i: int, T: np.ndarray, F: np.ndarray, grasped: float, t: float) -> int:
+def condition_value(
+    P: np.ndarray, i: int, T: np.ndarray, F: np.ndarray, q: np.ndarray, grasped: float, t: float
+) -> int:
     """Evaluate the condition block at ``i``: 0 = false, > 0 = true (DefaultErrors: 1 force,
     2 moment, 3 ROI left, 4 time-out — the first that fired, in that order)."""
     op = int(P[i])
@@ -494,21 +523,26 @@ def condition_value(P: np.ndarray, i: int, T: np.ndarray, F: np.ndarray, grasped
             r11 += a1 * T[k, 1]
         turned = math.atan2(r10 - r01, r00 + r11)
         return 1 if abs(turned - P[b + TR_ANGLE]) <= P[b + TR_TOL] else 0
+    if op == CD_JOINTS:
+        for k in range(7):
+            if abs(q[k] - P[b + JR_GOAL + k]) > P[b + JR_TOL]:
+                return 0
+        return 1
     return 0
 
 
 @nb.njit(**_JIT)
-def _inputs(X: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
-    """Views of Percept.skill_input: O_T_EE (4,4), O_F_ext (6,), tau_ext (7,), and grasped."""
+def _inputs(X: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, float]:
+    """Views of Percept.skill_input: O_T_EE (4,4), O_F_ext (6,), tau_ext (7,), q (7,), grasped."""
     T = X[X_T : X_T + 16].reshape((4, 4))
-    return T, X[X_F : X_F + 6], X[X_TAU : X_TAU + 7], X[X_GRASPED]
+    return T, X[X_F : X_F + 6], X[X_TAU : X_TAU + 7], X[X_Q : X_Q + 7], X[X_GRASPED]
 
 
 # ---- entry points (called from Python; few arguments keep the call overhead low) -----------
 @nb.njit(**_JIT)
 def policy_step(P: np.ndarray, X: np.ndarray, t: float, C: np.ndarray) -> None:
     """Step the policy block(s) ``P`` at time t on the percept X into the command buffer C."""
-    T, F, _, _ = _inputs(X)
+    T, F, _, _, _ = _inputs(X)
     program_step(P, 0, T, F, t, C)
 
 
@@ -519,7 +553,7 @@ def policy_done(P: np.ndarray, t: float) -> bool:
 
 @nb.njit(**_JIT)
 def run_primitive(PP: np.ndarray, X: np.ndarray, t: float, C: np.ndarray) -> int:
-    T, F, _, _ = _inputs(X)
+    T, F, _, _, _ = _inputs(X)
     return primitive_step(PP, T, F, t, C)
 
 
@@ -531,8 +565,8 @@ def primitive_done(PP: np.ndarray, t: float) -> bool:
 @nb.njit(**_JIT)
 def condition_check(B: np.ndarray, X: np.ndarray, t: float) -> int:
     """``condition_value`` of the single condition block B."""
-    T, F, _, g = _inputs(X)
-    return condition_value(B, 0, T, F, g, t)
+    T, F, _, q, g = _inputs(X)
+    return condition_value(B, 0, T, F, q, g, t)
 
 
 # a skill's condition program Q: [start of the success blocks, cost terms (6), error blocks…,
@@ -541,18 +575,20 @@ Q_SUC, Q_COSTS, Q_HEAD = 0, 1, 7
 
 
 @nb.njit(**_JIT)
-def _checks(Q: np.ndarray, T: np.ndarray, F: np.ndarray, tau: np.ndarray, g: float, t: float) -> int:
+def _checks(
+    Q: np.ndarray, T: np.ndarray, F: np.ndarray, tau: np.ndarray, q: np.ndarray, g: float, t: float
+) -> int:
     accumulate_costs(Q[Q_COSTS : Q_COSTS + 6], F, tau, t)
     s0 = int(Q[Q_SUC])
     i, k = Q_HEAD, 0
     while i < s0:
-        if condition_value(Q, i, T, F, g, t) > 0:
+        if condition_value(Q, i, T, F, q, g, t) > 0:
             return k
         i += int(Q[i + 1])
         k += 1
     n = Q.shape[0]
     while i < n:
-        if condition_value(Q, i, T, F, g, t) == 0:
+        if condition_value(Q, i, T, F, q, g, t) == 0:
             return -1
         i += int(Q[i + 1])
     return -2
@@ -564,8 +600,8 @@ def skill_checks(Q: np.ndarray, X: np.ndarray, t: float) -> int:
     conditions (any), then the success conditions (all) of the condition program Q.
     Returns the index (0-based, in block order) of the first error condition that holds, −1 if
     none holds and not all success conditions hold, −2 if none holds and all of them hold."""
-    T, F, tau, g = _inputs(X)
-    return _checks(Q, T, F, tau, g, t)
+    T, F, tau, q, g = _inputs(X)
+    return _checks(Q, T, F, tau, q, g, t)
 
 
 @nb.njit(**_JIT)
@@ -577,8 +613,8 @@ def skill_step(Q: np.ndarray, PP: np.ndarray, X: np.ndarray, t: float, C: np.nda
     is done (a transition or the terminal logic is due); −1: stepped; ≤ −10: stepped and F_d
     contradicts on axis −10 − r. On every return but −1 and ≤ −10 nothing was stepped, and a
     repeated check at the same t is idempotent (so the caller may redo the cycle generically)."""
-    T, F, tau, g = _inputs(X)
-    r = _checks(Q, T, F, tau, g, t)
+    T, F, tau, q, g = _inputs(X)
+    r = _checks(Q, T, F, tau, q, g, t)
     if r >= 0 or (r == -2 and py_ok != 0):
         return r
     if program_done(PP, PRIM_HEAD, t):
@@ -597,7 +633,7 @@ def warm_up(command_size: int) -> None:
     """Compile (or load from numba's disk cache) every entry point with the argument types of
     the real calls, so no skill's first cycle stalls the 1 kHz loop (a cold compile takes
     seconds, a cache load a few hundred ms). Empty programs: nothing is evaluated."""
-    X = np.zeros(X_TAU + 7)
+    X = np.zeros(X_Q + 7)
     C = np.zeros(command_size)
     PP = np.zeros(PRIM_HEAD)
     Q = np.zeros(Q_HEAD)

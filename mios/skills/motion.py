@@ -162,8 +162,14 @@ class CartesianMotion(Compiled, ch.Policy):
         return max(0.0, self.duration_s - (t - self.t_start_s))
 
 
-class JointMotion(ch.Policy):
-    """Synchronised 7-DoF p2p motion of q_d from the measured q to ``q_goal`` (rad)."""
+class JointMotion(Compiled, ch.Policy):
+    """Synchronised 7-DoF p2p motion of q_d from the measured q to ``q_goal`` (rad).
+
+    Compiled like ``CartesianMotion``: ruckig's seven profiles are copied into the block.
+    """
+
+    OP = sk.OP_JOINT
+    SIZE = sk.JM_SIZE
 
     def __init__(
         self,
@@ -184,7 +190,7 @@ class JointMotion(ch.Policy):
         self._inp = InputParameter(N_JOINTS)
         self._traj = Trajectory(N_JOINTS)
         self.duration_s = 0.0
-        self._done = False
+        self._init_block()
 
     def initialize(self, p: Percept, t: float) -> None:
         super().initialize(p, t)
@@ -206,22 +212,24 @@ class JointMotion(ch.Policy):
         if result not in (Result.Working, Result.Finished):
             raise SkillError(f"{self.name}: joint trajectory generation failed ({result})")
         self.duration_s = float(self._traj.duration)
-        self._done = False
+        pl = self._pl
+        pl[sk.JM_T0S], pl[sk.JM_DUR], pl[sk.JM_DONE] = t, self.duration_s, 0.0
+        pl[sk.JM_GOAL : sk.JM_GOAL + N_JOINTS] = self.q_goal
+        for k, prof in enumerate(self._traj.profiles[0]):
+            _copy_profile(prof, pl[sk.JM_PROF + k * sk.PROF_SIZE : sk.JM_PROF + (k + 1) * sk.PROF_SIZE])
 
     def configure(self, c: Command) -> None:
         c.mode = JOINT
 
     def step(self, p: Percept, t: float, c: Command) -> None:
-        c.mode = JOINT
-        tau = t - self.t_start_s
-        if tau >= self.duration_s:
-            c.q_d[...] = self.q_goal
-            c.dq_d.fill(0.0)
-            self._done = True
-            return
-        q, dq, _ = self._traj.at_time(tau)
-        c.q_d[...] = q
-        c.dq_d[...] = dq
+        if c.mode != JOINT:
+            c.mode = JOINT
+        sk.policy_step(self.block, p.skill_input, t, c.buffer)
 
     def done(self, p: Percept, t: float) -> bool:
-        return self._done or t - self.t_start_s >= self.duration_s
+        return bool(sk.policy_done(self.block, t))
+
+    def at(self, t: float) -> tuple[list[float], list[float]]:
+        """(q, dq) at time t from ruckig itself (for checking the kernel)."""
+        q, dq, _ = self._traj.at_time(max(0.0, t - self.t_start_s))
+        return list(q), list(dq)

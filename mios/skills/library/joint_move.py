@@ -64,7 +64,8 @@ class JointMove(Skill):
                 )
             # validate the object's configuration against the same domain as the parameter
             q = np.array(self.params.specs["q_goal"].validate(raw))
-        self.q_goal = q  # (7,) rad
+        q.setflags(write=False)
+        self.q_goal = q  # (7,) rad, read-only
 
     def graph(self, p: Percept) -> ManipulationGraph:
         prm = self.params
