@@ -19,6 +19,7 @@ import numpy as np
 
 from mios.core.percept import Percept, Vec
 from mios.skills import kernels as sk
+from mios.skills import layout as lay
 from mios.skills.geometry import rotation_angle_between
 from mios.skills.program import Compiled
 
@@ -105,22 +106,22 @@ class Timeout(Compiled, Condition):
     """t − t_start > duration_s (t_start = time of ``initialize``)."""
 
     code = "t_max_exceeded"
-    OP = sk.CD_TIMEOUT
-    SIZE = sk.TO_SIZE
+    OP = lay.CD_TIMEOUT
+    SIZE = lay.TO_SIZE
 
     def __init__(self, duration_s: float) -> None:
         if not duration_s > 0.0:
             raise ValueError("duration_s must be > 0")
         self.duration_s = float(duration_s)
         self._init_block()
-        self._pl[sk.TO_DUR] = self.duration_s
+        self._pl[lay.TO_DUR] = self.duration_s
 
     @property
     def t_start_s(self) -> float:
-        return float(self._pl[sk.TO_T0S])
+        return float(self._pl[lay.TO_T0S])
 
     def initialize(self, p: Percept, t: float) -> None:
-        self._pl[sk.TO_T0S] = t
+        self._pl[lay.TO_T0S] = t
 
     def check(self, p: Percept, t: float) -> bool:
         return _kernel_check(self, p, t) > 0
@@ -141,8 +142,8 @@ class ForceAbove(Compiled, Condition):
     """
 
     code = "force_above"
-    OP = sk.CD_FORCE
-    SIZE = sk.FA_SIZE
+    OP = lay.CD_FORCE
+    SIZE = lay.FA_SIZE
     _below = False
 
     def __init__(
@@ -170,11 +171,11 @@ class ForceAbove(Compiled, Condition):
             self.code = code
         self._init_block()
         pl = self._pl
-        pl[sk.FA_THR], pl[sk.FA_OFF], pl[sk.FA_BELOW] = self.threshold, self.offset, float(self._below)
+        pl[lay.FA_THR], pl[lay.FA_OFF], pl[lay.FA_BELOW] = self.threshold, self.offset, float(self._below)
         if self.direction is not None:
-            pl[sk.FA_HASDIR] = 1.0
-            pl[sk.FA_DIR : sk.FA_DIR + 3] = self.direction
-        pl[sk.FA_ABS] = float(self.absolute)
+            pl[lay.FA_HASDIR] = 1.0
+            pl[lay.FA_DIR : lay.FA_DIR + 3] = self.direction
+        pl[lay.FA_ABS] = float(self.absolute)
 
     def measure(self, p: Percept) -> float:
         f = p.O_F_ext
@@ -209,8 +210,8 @@ class InsideROI(Compiled, Condition):
     """T_EE ∈ ROI: the end-effector position inside an axis-aligned box in the base frame."""
 
     code = "inside_roi"
-    OP = sk.CD_ROI
-    SIZE = sk.RO_SIZE
+    OP = lay.CD_ROI
+    SIZE = lay.RO_SIZE
     _outside = False
 
     def __init__(self, lo_m: Sequence[float], hi_m: Sequence[float]) -> None:
@@ -220,8 +221,8 @@ class InsideROI(Compiled, Condition):
             raise ValueError("ROI bounds must be two 3-vectors with lo <= hi")
         self.lo_m, self.hi_m = lo, hi
         self._init_block()
-        self._pl[sk.RO_LO : sk.RO_LO + 3], self._pl[sk.RO_HI : sk.RO_HI + 3] = lo, hi
-        self._pl[sk.RO_OUT] = float(self._outside)
+        self._pl[lay.RO_LO : lay.RO_LO + 3], self._pl[lay.RO_HI : lay.RO_HI + 3] = lo, hi
+        self._pl[lay.RO_OUT] = float(self._outside)
 
     def check(self, p: Percept, t: float) -> bool:
         return _kernel_check(self, p, t) > 0
@@ -247,8 +248,8 @@ class PoseReached(Compiled, Condition):
     """
 
     code = "pose_reached"
-    OP = sk.CD_POSE
-    SIZE = sk.PR_SIZE
+    OP = lay.CD_POSE
+    SIZE = lay.PR_SIZE
 
     def __init__(self, target: Vec, tol_m: Sequence[float] | float, tol_rad: float = math.inf) -> None:
         if target.shape != (4, 4):
@@ -266,24 +267,24 @@ class PoseReached(Compiled, Condition):
     @property
     def tol_m(self) -> tuple[float, float, float]:
         """Position tolerances (3,) along the target frame's axes (m)."""
-        x, y, z = self._pl[sk.PR_TOL : sk.PR_TOL + 3].tolist()
+        x, y, z = self._pl[lay.PR_TOL : lay.PR_TOL + 3].tolist()
         return (x, y, z)
 
     @tol_m.setter
     def tol_m(self, tol: Sequence[float]) -> None:
-        self._pl[sk.PR_TOL : sk.PR_TOL + 3] = tol
+        self._pl[lay.PR_TOL : lay.PR_TOL + 3] = tol
 
     @property
     def tol_rad(self) -> float:
         """Angle tolerance (rad; inf: orientation not checked)."""
-        return float(self._pl[sk.PR_TOLRAD])
+        return float(self._pl[lay.PR_TOLRAD])
 
     @tol_rad.setter
     def tol_rad(self, tol: float) -> None:
-        self._pl[sk.PR_TOLRAD] = tol
+        self._pl[lay.PR_TOLRAD] = tol
 
     def _load_target(self) -> None:
-        self._pl[sk.PR_TARGET : sk.PR_TARGET + 12] = self.target[:3].ravel()
+        self._pl[lay.PR_TARGET : lay.PR_TARGET + 12] = self.target[:3].ravel()
 
     def error_in_target(self, p: Percept) -> tuple[float, float, float]:
         """EE position relative to the target, in the target frame (m)."""
@@ -322,8 +323,8 @@ class DepthReached(Compiled, Condition):
     """
 
     code = "depth_reached"
-    OP = sk.CD_DEPTH
-    SIZE = sk.DR_SIZE
+    OP = lay.CD_DEPTH
+    SIZE = lay.DR_SIZE
 
     def __init__(self, axis: Sequence[float], depth_m: float, origin: Sequence[float] | None = None) -> None:
         a = np.asarray(axis, dtype=np.float64)
@@ -338,13 +339,13 @@ class DepthReached(Compiled, Condition):
             raise ValueError("origin must be a 3-vector")
         self.origin_m: tuple[float, ...] = o
         self._init_block()
-        self._pl[sk.DR_AXIS : sk.DR_AXIS + 3], self._pl[sk.DR_DEPTH] = self.axis, self.depth_m
-        self._pl[sk.DR_ORIGIN : sk.DR_ORIGIN + 3] = o
+        self._pl[lay.DR_AXIS : lay.DR_AXIS + 3], self._pl[lay.DR_DEPTH] = self.axis, self.depth_m
+        self._pl[lay.DR_ORIGIN : lay.DR_ORIGIN + 3] = o
 
     def initialize(self, p: Percept, t: float) -> None:
         if not self.fixed_origin:
             self.origin_m = (float(p.O_T_EE[0, 3]), float(p.O_T_EE[1, 3]), float(p.O_T_EE[2, 3]))
-            self._pl[sk.DR_ORIGIN : sk.DR_ORIGIN + 3] = self.origin_m
+            self._pl[lay.DR_ORIGIN : lay.DR_ORIGIN + 3] = self.origin_m
 
     def depth(self, p: Percept) -> float:
         T, o, a = p.O_T_EE, self.origin_m, self.axis
@@ -364,23 +365,23 @@ class TurnReached(Compiled, Condition):
     (the tool axis) since ``initialize``, measured as atan2 of the z-rotation part of R_0ᵀ R_EE."""
 
     code = "turned"
-    OP = sk.CD_TURN
-    SIZE = sk.TR_SIZE
+    OP = lay.CD_TURN
+    SIZE = lay.TR_SIZE
 
     def __init__(self, angle_rad: float, tol_rad: float) -> None:
         if not (math.isfinite(angle_rad) and tol_rad >= 0.0):
             raise ValueError("angle_rad must be finite and tol_rad >= 0")
         self.angle_rad, self.tol_rad = float(angle_rad), float(tol_rad)
         self._init_block()
-        self._pl[sk.TR_R0 : sk.TR_R0 + 9] = np.eye(3).ravel()
-        self._pl[sk.TR_ANGLE], self._pl[sk.TR_TOL] = self.angle_rad, self.tol_rad
+        self._pl[lay.TR_R0 : lay.TR_R0 + 9] = np.eye(3).ravel()
+        self._pl[lay.TR_ANGLE], self._pl[lay.TR_TOL] = self.angle_rad, self.tol_rad
 
     def initialize(self, p: Percept, t: float) -> None:
-        self._pl[sk.TR_R0 : sk.TR_R0 + 9] = p.O_T_EE[:3, :3].ravel()
+        self._pl[lay.TR_R0 : lay.TR_R0 + 9] = p.O_T_EE[:3, :3].ravel()
 
     def achieved(self, p: Percept) -> float:
         """The measured turn (rad) about the tool z axis since ``initialize``."""
-        Rr = self._pl[sk.TR_R0 : sk.TR_R0 + 9].reshape(3, 3).T @ p.O_T_EE[:3, :3]
+        Rr = self._pl[lay.TR_R0 : lay.TR_R0 + 9].reshape(3, 3).T @ p.O_T_EE[:3, :3]
         return math.atan2(float(Rr[1, 0] - Rr[0, 1]), float(Rr[0, 0] + Rr[1, 1]))
 
     def check(self, p: Percept, t: float) -> bool:
@@ -394,7 +395,7 @@ class Grasped(Compiled, Condition):
     """The gripper reports a grasped object."""
 
     code = "grasped"
-    OP = sk.CD_GRASPED
+    OP = lay.CD_GRASPED
     SIZE = 0
 
     def __init__(self) -> None:
@@ -409,7 +410,7 @@ class Grasped(Compiled, Condition):
 
 class ObjectLost(Compiled, Condition):
     code = "object_lost"
-    OP = sk.CD_LOST
+    OP = lay.CD_LOST
     SIZE = 0
 
     def __init__(self) -> None:
@@ -436,8 +437,8 @@ class DefaultErrors(Compiled, Condition):
     """
 
     code = "f_max_exceeded"
-    OP = sk.CD_DEFAULT
-    SIZE = sk.DE_SIZE
+    OP = lay.CD_DEFAULT
+    SIZE = lay.DE_SIZE
 
     def __init__(
         self,
@@ -455,13 +456,13 @@ class DefaultErrors(Compiled, Condition):
         self._fired: Condition = self.force
         self._init_block()
         pl = self._pl
-        pl[sk.DE_F2], pl[sk.DE_M2] = float(f_max_N) ** 2, float(m_max_Nm) ** 2
-        pl[sk.DE_LO : sk.DE_LO + 3], pl[sk.DE_HI : sk.DE_HI + 3] = self.roi.lo_m, self.roi.hi_m
-        pl[sk.DE_TMAX] = self.timeout.duration_s
+        pl[lay.DE_F2], pl[lay.DE_M2] = float(f_max_N) ** 2, float(m_max_Nm) ** 2
+        pl[lay.DE_LO : lay.DE_LO + 3], pl[lay.DE_HI : lay.DE_HI + 3] = self.roi.lo_m, self.roi.hi_m
+        pl[lay.DE_TMAX] = self.timeout.duration_s
 
     def initialize(self, p: Percept, t: float) -> None:
         self.timeout.initialize(p, t)
-        self._pl[sk.DE_T0S] = t
+        self._pl[lay.DE_T0S] = t
 
     def check(self, p: Percept, t: float) -> bool:
         part = _kernel_check(self, p, t)  # 1 force, 2 moment, 3 ROI, 4 time-out (first that fired)
@@ -507,8 +508,8 @@ class JointsReached(Compiled, Condition):
     target."""
 
     code = "joints_reached"
-    OP = sk.CD_JOINTS
-    SIZE = sk.JR_SIZE
+    OP = lay.CD_JOINTS
+    SIZE = lay.JR_SIZE
 
     def __init__(self, q_goal: Vec, tol_rad: float) -> None:
         if np.shape(q_goal) != (7,):
@@ -517,8 +518,8 @@ class JointsReached(Compiled, Condition):
         self.tol_rad = float(tol_rad)
         self.fusable = not q_goal.flags.writeable
         self._init_block()
-        self._pl[sk.JR_TOL] = self.tol_rad
-        self._pl[sk.JR_GOAL : sk.JR_GOAL + 7] = q_goal
+        self._pl[lay.JR_TOL] = self.tol_rad
+        self._pl[lay.JR_GOAL : lay.JR_GOAL + 7] = q_goal
 
     def error(self, p: Percept) -> float:
         q, g = p.q, self.q_goal
@@ -526,7 +527,7 @@ class JointsReached(Compiled, Condition):
 
     def check(self, p: Percept, t: float) -> bool:
         if not self.fusable:
-            self._pl[sk.JR_GOAL : sk.JR_GOAL + 7] = self.q_goal
+            self._pl[lay.JR_GOAL : lay.JR_GOAL + 7] = self.q_goal
         return _kernel_check(self, p, t) > 0
 
     def reason(self, p: Percept, t: float) -> str:

@@ -24,6 +24,7 @@ from mios.control.command import CARTESIAN, JOINT, Command
 from mios.core.percept import N_JOINTS, Percept, Vec
 from mios.errors import SkillError
 from mios.skills import kernels as sk
+from mios.skills import layout as lay
 from mios.skills import policy as ch
 from mios.skills.geometry import rotvec_from_matrix
 from mios.skills.policy import FloatSeq
@@ -88,8 +89,8 @@ class CartesianMotion(Compiled, ch.Policy):
         self.angle_rad = 0.0
         self._init_block()
 
-    OP = sk.OP_CART
-    SIZE = sk.CM_SIZE
+    OP = lay.OP_CART
+    SIZE = lay.CM_SIZE
 
     def initialize(self, p: Percept, t: float) -> None:
         super().initialize(p, t)
@@ -132,18 +133,18 @@ class CartesianMotion(Compiled, ch.Policy):
             raise SkillError(f"{self.name}: trajectory generation failed ({result})")
         self.duration_s = float(self._traj.duration)
         pl = self._pl
-        pl[sk.CM_T0S], pl[sk.CM_DUR] = t, self.duration_s
-        pl[sk.CM_ROT] = 1.0 if self.angle_rad > 0.0 else 0.0
-        pl[sk.CM_DONE] = pl[sk.CM_ROTW] = 0.0
-        pl[sk.CM_T0 : sk.CM_T0 + 16] = self._O_T_0.ravel()
-        pl[sk.CM_U : sk.CM_U + 3] = self._u
-        pl[sk.CM_KO : sk.CM_KO + 3] = self._k_O
-        pl[sk.CM_R0 : sk.CM_R0 + 9] = R0.ravel()
-        pl[sk.CM_A : sk.CM_A + 9] = (R0 @ K).ravel()  # Rodrigues terms R0 [k]x, R0 [k]x²
-        pl[sk.CM_B : sk.CM_B + 9] = (R0 @ K @ K).ravel()
-        pl[sk.CM_GOAL : sk.CM_GOAL + 16] = self.O_T_goal.ravel()
+        pl[lay.CM_T0S], pl[lay.CM_DUR] = t, self.duration_s
+        pl[lay.CM_ROT] = 1.0 if self.angle_rad > 0.0 else 0.0
+        pl[lay.CM_DONE] = pl[lay.CM_ROTW] = 0.0
+        pl[lay.CM_T0 : lay.CM_T0 + 16] = self._O_T_0.ravel()
+        pl[lay.CM_U : lay.CM_U + 3] = self._u
+        pl[lay.CM_KO : lay.CM_KO + 3] = self._k_O
+        pl[lay.CM_R0 : lay.CM_R0 + 9] = R0.ravel()
+        pl[lay.CM_A : lay.CM_A + 9] = (R0 @ K).ravel()  # Rodrigues terms R0 [k]x, R0 [k]x²
+        pl[lay.CM_B : lay.CM_B + 9] = (R0 @ K @ K).ravel()
+        pl[lay.CM_GOAL : lay.CM_GOAL + 16] = self.O_T_goal.ravel()
         for k, prof in enumerate(self._traj.profiles[0]):
-            _copy_profile(prof, pl[sk.CM_PROF + k * sk.PROF_SIZE : sk.CM_PROF + (k + 1) * sk.PROF_SIZE])
+            _copy_profile(prof, pl[lay.CM_PROF + k * lay.PROF_SIZE : lay.CM_PROF + (k + 1) * lay.PROF_SIZE])
 
     def step(self, p: Percept, t: float, c: Command) -> None:
         if c.mode != CARTESIAN:
@@ -168,8 +169,8 @@ class JointMotion(Compiled, ch.Policy):
     Compiled like ``CartesianMotion``: ruckig's seven profiles are copied into the block.
     """
 
-    OP = sk.OP_JOINT
-    SIZE = sk.JM_SIZE
+    OP = lay.OP_JOINT
+    SIZE = lay.JM_SIZE
 
     def __init__(
         self,
@@ -213,10 +214,10 @@ class JointMotion(Compiled, ch.Policy):
             raise SkillError(f"{self.name}: joint trajectory generation failed ({result})")
         self.duration_s = float(self._traj.duration)
         pl = self._pl
-        pl[sk.JM_T0S], pl[sk.JM_DUR], pl[sk.JM_DONE] = t, self.duration_s, 0.0
-        pl[sk.JM_GOAL : sk.JM_GOAL + N_JOINTS] = self.q_goal
+        pl[lay.JM_T0S], pl[lay.JM_DUR], pl[lay.JM_DONE] = t, self.duration_s, 0.0
+        pl[lay.JM_GOAL : lay.JM_GOAL + N_JOINTS] = self.q_goal
         for k, prof in enumerate(self._traj.profiles[0]):
-            _copy_profile(prof, pl[sk.JM_PROF + k * sk.PROF_SIZE : sk.JM_PROF + (k + 1) * sk.PROF_SIZE])
+            _copy_profile(prof, pl[lay.JM_PROF + k * lay.PROF_SIZE : lay.JM_PROF + (k + 1) * lay.PROF_SIZE])
 
     def configure(self, c: Command) -> None:
         c.mode = JOINT

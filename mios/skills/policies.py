@@ -14,6 +14,7 @@ import numpy as np
 from mios.control.command import CARTESIAN, Command, GripperRequest
 from mios.core.percept import Percept
 from mios.skills import kernels as sk
+from mios.skills import layout as lay
 from mios.skills import policy as ch
 from mios.skills.motion import CartesianMotion, JointMotion
 from mios.skills.policy import FloatSeq, Policy
@@ -43,8 +44,8 @@ class TwistMotion(Compiled, Policy):
     The set-point is T0 advanced by twist · ∫scale dt (compiled: ``kernels.twist_step``).
     """
 
-    OP = sk.OP_TWIST
-    SIZE = sk.TW_SIZE
+    OP = lay.OP_TWIST
+    SIZE = lay.TW_SIZE
 
     def __init__(
         self,
@@ -65,25 +66,25 @@ class TwistMotion(Compiled, Policy):
         self.claims = {ch.POSE: ch.ALL_AXES}
         self._init_block()
         pl = self._pl
-        pl[sk.TW_SPEED] = math.sqrt(sum(x * x for x in tw[:3])) or math.sqrt(sum(x * x for x in tw[3:]))
-        pl[sk.TW_AMAX], pl[sk.TW_MAXTR] = self.a_max, self.max_travel_m
-        pl[sk.TW_TWIST : sk.TW_TWIST + 6] = tw
+        pl[lay.TW_SPEED] = math.sqrt(sum(x * x for x in tw[:3])) or math.sqrt(sum(x * x for x in tw[3:]))
+        pl[lay.TW_AMAX], pl[lay.TW_MAXTR] = self.a_max, self.max_travel_m
+        pl[lay.TW_TWIST : lay.TW_TWIST + 6] = tw
 
     def initialize(self, p: Percept, t: float) -> None:
         super().initialize(p, t)
         pl = self._pl
-        pl[sk.TW_T0 : sk.TW_T0 + 16] = p.O_T_EE.ravel()
-        pl[sk.TW_T0S] = pl[sk.TW_TPREV] = t
-        pl[sk.TW_PROG] = pl[sk.TW_TRAVEL] = pl[sk.TW_FROZEN] = pl[sk.TW_CONTACT] = 0.0
+        pl[lay.TW_T0 : lay.TW_T0 + 16] = p.O_T_EE.ravel()
+        pl[lay.TW_T0S] = pl[lay.TW_TPREV] = t
+        pl[lay.TW_PROG] = pl[lay.TW_TRAVEL] = pl[lay.TW_FROZEN] = pl[lay.TW_CONTACT] = 0.0
 
     @property
     def travel_m(self) -> float:
         """Distance along the twist's translation so far (m)."""
-        return float(self._pl[sk.TW_TRAVEL])
+        return float(self._pl[lay.TW_TRAVEL])
 
     def freeze(self) -> None:
         """Stop advancing the set-point (it stays where it is)."""
-        self._pl[sk.TW_FROZEN] = 1.0
+        self._pl[lay.TW_FROZEN] = 1.0
 
     def step(self, p: Percept, t: float, c: Command) -> None:
         if c.mode != CARTESIAN:
@@ -122,13 +123,13 @@ class MoveUntilContact(TwistMotion):
         self.direction = (float(u[0]), float(u[1]), float(u[2]))
         self.f_contact_N = float(f_contact_N)
         pl = self._pl
-        pl[sk.TW_MUC], pl[sk.TW_FC] = 1.0, self.f_contact_N
-        pl[sk.TW_DIR : sk.TW_DIR + 3] = self.direction
+        pl[lay.TW_MUC], pl[lay.TW_FC] = 1.0, self.f_contact_N
+        pl[lay.TW_DIR : lay.TW_DIR + 3] = self.direction
 
     @property
     def contact(self) -> bool:
         """Latched: the contact force exceeded f_contact_N."""
-        return bool(self._pl[sk.TW_CONTACT] != 0.0)
+        return bool(self._pl[lay.TW_CONTACT] != 0.0)
 
     def contact_force(self, p: Percept) -> float:
         f, u = p.O_F_ext, self.direction
@@ -156,11 +157,11 @@ class ConstantWrench(Compiled, Policy):
             else {ch.WRENCH_FF: self.axes}
         )
         self._init_block()
-        self._pl[sk.CW_FC] = 1.0 if force_controlled else 0.0
-        self._pl[sk.CW_W : sk.CW_W + 6] = w
+        self._pl[lay.CW_FC] = 1.0 if force_controlled else 0.0
+        self._pl[lay.CW_W : lay.CW_W + 6] = w
 
-    OP = sk.OP_WRENCH
-    SIZE = sk.CW_SIZE
+    OP = lay.OP_WRENCH
+    SIZE = lay.CW_SIZE
 
     def configure(self, c: Command) -> None:
         if self.force_controlled:
@@ -174,8 +175,8 @@ class ConstantWrench(Compiled, Policy):
 class Stiffness(Compiled, Policy):
     """Sets the Cartesian stiffness K_x (6,) [N/m, Nm/rad] while the primitive is active."""
 
-    OP = sk.OP_STIFF
-    SIZE = sk.ST_SIZE
+    OP = lay.OP_STIFF
+    SIZE = lay.ST_SIZE
 
     def __init__(self, K_x: FloatSeq, name: str | None = None) -> None:
         super().__init__(name)

@@ -88,7 +88,7 @@ class Primitive:
             | (4 if self._wrench_d else 0)
         )
         self._sets_cartesian = self._writes_pose and not self._writes_joint
-        # a compiled primitive keeps flags and held pose in its program's head (kernels.PRIM_HEAD)
+        # a compiled primitive keeps flags and held pose in its program's head (lay.PRIM_HEAD)
         self.program = self._program.P if self._program is not None else None
         if self._program is not None:
             self._program.P[0] = self._flags

@@ -19,6 +19,7 @@ import numpy as np
 
 from mios.core.percept import Percept, Vec
 from mios.skills import kernels
+from mios.skills import layout as lay
 
 
 class Compiled:
@@ -78,7 +79,7 @@ class PolicyProgram:
 
     def __init__(self, policies: Sequence[Any]) -> None:
         self.policies = tuple(policies)
-        head = kernels.PRIM_HEAD
+        head = lay.PRIM_HEAD
         self.P = np.zeros(head + _size(self.policies))
         self.blocks = self.P[head:]
         _pack(self.policies, self.blocks)
@@ -109,12 +110,12 @@ class ConditionProgram:
                 fused.append(s)
         self.successes_python = tuple(s for s in successes if not any(s is f for f in fused))
         # Q = [start of the success blocks, cost terms (6), error blocks…, success blocks…]
-        head, n_err = kernels.Q_HEAD, _size(self.errors_compiled)
+        head, n_err = lay.Q_HEAD, _size(self.errors_compiled)
         self.Q = np.zeros(head + n_err + _size(fused))
-        self.Q[kernels.Q_SUC] = head + n_err
+        self.Q[lay.Q_SUC] = head + n_err
         self.E = _pack(self.errors_compiled, self.Q[head : head + n_err])
         self.S = _pack(fused, self.Q[head + n_err :])
-        self.costs = self.Q[kernels.Q_COSTS : kernels.Q_COSTS + 6]  # CostAccumulator's state
+        self.costs = self.Q[lay.Q_COSTS : lay.Q_COSTS + 6]  # CostAccumulator's state
 
     def check(self, p: Percept, t: float) -> int:
         """``kernels.skill_checks`` on this program (see there for the result)."""

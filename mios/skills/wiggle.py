@@ -15,6 +15,7 @@ import math
 from mios.control.command import Command
 from mios.core.percept import Percept
 from mios.skills import kernels as sk
+from mios.skills import layout as lay
 from mios.skills import policy as ch
 from mios.skills.policy import FloatSeq
 from mios.skills.program import Compiled
@@ -30,7 +31,7 @@ def _six(values: FloatSeq | float, what: str, nonneg: bool) -> tuple[float, ...]
 
 
 class _Wiggle(Compiled, ch.Policy):
-    SIZE = sk.LW_SIZE
+    SIZE = lay.LW_SIZE
 
     def __init__(
         self,
@@ -53,13 +54,13 @@ class _Wiggle(Compiled, ch.Policy):
         )
         self._init_block()
         pl = self._pl
-        pl[sk.LW_A : sk.LW_A + 6] = self.amplitude
-        pl[sk.LW_W : sk.LW_W + 6] = [TWO_PI * f for f in self.frequency_Hz]
-        pl[sk.LW_PH : sk.LW_PH + 6] = self.phase_rad
+        pl[lay.LW_A : lay.LW_A + 6] = self.amplitude
+        pl[lay.LW_W : lay.LW_W + 6] = [TWO_PI * f for f in self.frequency_Hz]
+        pl[lay.LW_PH : lay.LW_PH + 6] = self.phase_rad
 
     def initialize(self, p: Percept, t: float) -> None:
         super().initialize(p, t)
-        self._pl[sk.LW_T0S] = t
+        self._pl[lay.LW_T0S] = t
 
     def step(self, p: Percept, t: float, c: Command) -> None:
         sk.policy_step(self.block, p.skill_input, t, c.buffer)
@@ -76,7 +77,7 @@ class _Wiggle(Compiled, ch.Policy):
 class LissajousWrench(_Wiggle):
     """Adds a(t) = a sin(2πft + φ) to F_ff (or to F_d on force-controlled axes)."""
 
-    OP = sk.OP_LWRENCH
+    OP = lay.OP_LWRENCH
 
     def __init__(
         self,
@@ -90,7 +91,7 @@ class LissajousWrench(_Wiggle):
         axes = tuple(i for i, *_ in self.active)
         self.force_controlled = force_controlled
         self.claims = {ch.WRENCH_D: axes, ch.FORCE_AXES: axes} if force_controlled else {ch.WRENCH_FF: axes}
-        self._pl[sk.LW_FLAG] = 1.0 if force_controlled else 0.0
+        self._pl[lay.LW_FLAG] = 1.0 if force_controlled else 0.0
 
     def configure(self, c: Command) -> None:
         if self.force_controlled:
@@ -101,7 +102,7 @@ class LissajousWrench(_Wiggle):
 class LissajousTwist(_Wiggle):
     """Adds the twist a sin(2πft + φ) (m/s, rad/s) to the motion of the pose set-point."""
 
-    OP = sk.OP_LTWIST
+    OP = lay.OP_LTWIST
 
     def __init__(
         self,
@@ -116,7 +117,7 @@ class LissajousTwist(_Wiggle):
                 raise ValueError(f"axis {ch.AXIS_NAMES[i]}: a twist wiggle needs a frequency > 0")
         self.claims = {ch.POSE_OFFSET: tuple(i for i, *_ in self.active)}
         self._off = [0.0] * 6  # pose offset ∫w dt, (6,) [m, rad]
-        self._pl[sk.LW_FLAG] = 1.0 if any(i >= 3 for i, *_ in self.active) else 0.0
+        self._pl[lay.LW_FLAG] = 1.0 if any(i >= 3 for i, *_ in self.active) else 0.0
 
     def offset(self, t: float) -> list[float]:
         """The set-point offset ∫_0^t w dτ per axis (m, rad) at time t."""

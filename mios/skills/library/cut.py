@@ -25,6 +25,7 @@ from mios.control.command import Command
 from mios.core.percept import Percept
 from mios.errors import ValidationError
 from mios.skills import kernels as sk
+from mios.skills import layout as lay
 from mios.skills.conditions import Condition, Grasped, ObjectLost, PoseReached, Predicate
 from mios.skills.library.common import motion_specs
 from mios.skills.library.grab import keep_posture
@@ -71,25 +72,25 @@ class ContactPathMeter(Compiled, Policy):
     (the robot pushing along ``normal``, base frame) is at least ``f_min_N``. Writes no command.
     Compiled: ``kernels.meter_step``."""
 
-    OP = sk.OP_METER
-    SIZE = sk.ME_SIZE
+    OP = lay.OP_METER
+    SIZE = lay.ME_SIZE
 
     def __init__(self, normal: np.ndarray, f_min_N: float) -> None:
         super().__init__("contact_path")
         self.normal = normal  # (3,) unit, into the surface
         self.f_min_N = float(f_min_N)
         self._init_block()
-        self._pl[sk.ME_N : sk.ME_N + 3] = normal
-        self._pl[sk.ME_FMIN] = self.f_min_N
+        self._pl[lay.ME_N : lay.ME_N + 3] = normal
+        self._pl[lay.ME_FMIN] = self.f_min_N
 
     @property
     def length_m(self) -> float:
         """Travel across the surface under contact so far (m)."""
-        return float(self._pl[sk.ME_LEN])
+        return float(self._pl[lay.ME_LEN])
 
     def initialize(self, p: Percept, t: float) -> None:
         super().initialize(p, t)
-        self._pl[sk.ME_PREV : sk.ME_PREV + 3] = p.O_T_EE[:3, 3]
+        self._pl[lay.ME_PREV : lay.ME_PREV + 3] = p.O_T_EE[:3, 3]
 
     def step(self, p: Percept, t: float, c: Command) -> None:
         sk.policy_step(self.block, p.skill_input, t, c.buffer)

@@ -35,6 +35,7 @@ from mios.control.command import Command
 from mios.core.percept import Percept, Vec
 from mios.errors import ValidationError
 from mios.skills import kernels as sk
+from mios.skills import layout as lay
 from mios.skills import policy as ch
 from mios.skills.conditions import Condition, Grasped, ObjectLost, PoseReached
 from mios.skills.geometry import matrix_from_rotvec
@@ -116,8 +117,8 @@ class AxialFollow(Compiled, ch.Policy):
     is embedded in this policy's (compiled: ``kernels.axial_step``).
     """
 
-    OP = sk.OP_AXIAL
-    SIZE = sk.AX_SIZE
+    OP = lay.OP_AXIAL
+    SIZE = lay.AX_SIZE
 
     def __init__(
         self, goal: Vec, axis: Vec, lead_m: float, v_axial_mps: float, v_max: Vec, a_max: Vec, j_max: Vec
@@ -133,19 +134,19 @@ class AxialFollow(Compiled, ch.Policy):
         self._lateral = CartesianMotion(lambda p: self._lateral_goal, v_max, a_max, j_max, name="lateral")
         self._init_block()
         pl = self._pl
-        pl[sk.AX_GOALU], pl[sk.AX_LEAD], pl[sk.AX_VAX] = self._goal_u, self.lead_m, self.v_axial_mps
-        pl[sk.AX_U : sk.AX_U + 3] = self.u
+        pl[lay.AX_GOALU], pl[lay.AX_LEAD], pl[lay.AX_VAX] = self._goal_u, self.lead_m, self.v_axial_mps
+        pl[lay.AX_U : lay.AX_U + 3] = self.u
 
     def _set_block(self, block: Vec) -> None:
         super()._set_block(block)
-        lateral = block[2 + sk.AX_LAT : 2 + sk.AX_LAT + 2 + sk.CM_SIZE]
+        lateral = block[2 + lay.AX_LAT : 2 + lay.AX_LAT + 2 + lay.CM_SIZE]
         if hasattr(self, "_lateral"):  # keep the embedded motion's block inside this one
             self._lateral._move_block(lateral)
 
     @property
     def remaining_m(self) -> float:
         """Set-point distance to the goal along u (m)."""
-        return float(self._pl[sk.AX_REM])
+        return float(self._pl[lay.AX_REM])
 
     def _remaining(self, T: Vec) -> float:
         return self._goal_u - _dot(T, self.u)
@@ -156,8 +157,8 @@ class AxialFollow(Compiled, ch.Policy):
         self._lateral_goal[...] = self.goal
         self._lateral_goal[:3, 3] -= r * np.asarray(self.u)
         self._lateral.initialize(p, t)
-        self._pl[sk.AX_REM] = max(0.0, r - self.lead_m)
-        self._pl[sk.AX_TPREV] = t
+        self._pl[lay.AX_REM] = max(0.0, r - self.lead_m)
+        self._pl[lay.AX_TPREV] = t
 
     def step(self, p: Percept, t: float, c: Command) -> None:
         sk.policy_step(self.block, p.skill_input, t, c.buffer)
@@ -175,8 +176,8 @@ class SpiralSearch(Compiled, ch.Policy):
     ``kernels.spiral_step``.
     """
 
-    OP = sk.OP_SPIRAL
-    SIZE = sk.SP_SIZE
+    OP = lay.OP_SPIRAL
+    SIZE = lay.SP_SIZE
 
     def __init__(self, axis: Vec, pitch_m: float, radius_m: float, speed_mps: float, found_depth_m: float):
         super().__init__("spiral_search")
@@ -193,27 +194,27 @@ class SpiralSearch(Compiled, ch.Policy):
         self.t_half_s = math.pi * self.radius_m**2 / (self.pitch_m * self.speed_mps)
         self._init_block()
         pl = self._pl
-        pl[sk.SP_U : sk.SP_U + 3] = self.u
-        pl[sk.SP_E1 : sk.SP_E1 + 3], pl[sk.SP_E2 : sk.SP_E2 + 3] = self.e1, self.e2
-        pl[sk.SP_PITCH], pl[sk.SP_RADIUS], pl[sk.SP_SPEED] = self.pitch_m, self.radius_m, self.speed_mps
-        pl[sk.SP_DEPTH], pl[sk.SP_THALF] = self.found_depth_m, self.t_half_s
+        pl[lay.SP_U : lay.SP_U + 3] = self.u
+        pl[lay.SP_E1 : lay.SP_E1 + 3], pl[lay.SP_E2 : lay.SP_E2 + 3] = self.e1, self.e2
+        pl[lay.SP_PITCH], pl[lay.SP_RADIUS], pl[lay.SP_SPEED] = self.pitch_m, self.radius_m, self.speed_mps
+        pl[lay.SP_DEPTH], pl[lay.SP_THALF] = self.found_depth_m, self.t_half_s
 
     @property
     def found(self) -> bool:
-        return bool(self._pl[sk.SP_FOUND] != 0.0)
+        return bool(self._pl[lay.SP_FOUND] != 0.0)
 
     @property
     def offset_m(self) -> list[float]:
         """The lateral offset on the set-point (3,), base frame (m)."""
-        return [float(x) for x in self._pl[sk.SP_OFF : sk.SP_OFF + 3]]
+        return [float(x) for x in self._pl[lay.SP_OFF : lay.SP_OFF + 3]]
 
     def initialize(self, p: Percept, t: float) -> None:
         super().initialize(p, t)
         pl = self._pl
-        pl[sk.SP_T0S] = pl[sk.SP_TPREV] = t
-        pl[sk.SP_S0] = _dot(p.O_T_EE, self.u)
-        pl[sk.SP_FOUND] = 0.0
-        pl[sk.SP_OFF : sk.SP_OFF + 3] = 0.0
+        pl[lay.SP_T0S] = pl[lay.SP_TPREV] = t
+        pl[lay.SP_S0] = _dot(p.O_T_EE, self.u)
+        pl[lay.SP_FOUND] = 0.0
+        pl[lay.SP_OFF : lay.SP_OFF + 3] = 0.0
 
     def radius_angle(self, tau: float) -> tuple[float, float]:
         """(r, θ) of the spiral at τ s after the start."""
