@@ -343,3 +343,59 @@ def test_the_loop_warms_the_skill_kernels_up_with_the_argument_types_of_real_ski
     run_skill("insertion", REG.get("insertion"), {"Container": "hole", "Approach": "hole_approach"}, seed=1)
     for kernel in sk.ENTRY_POINTS:
         assert len(kernel.signatures) == 1, (kernel, kernel.signatures)
+
+
+LOAD_CHECK = """
+import json, numba
+from mios.control import kernels as ck
+from mios.skills import condition_kernels, kernels, policy_kernels
+from mios.body.mujoco_body import MujocoBody
+from mios.core.loop import CoreLoop
+from mios.core.skill_activity import SkillActivity
+from mios.skills.registry import default_registry
+
+def loaded():
+    out = {}
+    for mod in (ck, kernels, policy_kernels, condition_kernels):
+        for name, f in vars(mod).items():
+            if isinstance(f, numba.core.registry.CPUDispatcher):
+                out[mod.__name__ + "." + name] = len(f.signatures)
+    return out
+
+REG = default_registry()
+results = {}
+for scene, skill, roles in (
+    ("insertion", "insertion", {"Container": "hole", "Approach": "hole_approach"}),
+    ("task_board", "grab", {"Object": "key"}),
+):
+    body = MujocoBody(scene)
+    objects = body.reset(seed=0)["objects"]
+    loop = CoreLoop(body)
+    before = loaded()
+    s = REG.create(skill, {r: objects[n] for r, n in roles.items()})
+    loop.start_activity(SkillActivity(s))
+    for _ in range(8000):
+        loop.step()
+        if s.finished:
+            break
+    for _ in range(50):
+        loop.step()  # idle again
+    results[skill] = {"before": before, "after": loaded(), "success": s.result.success}
+print(json.dumps(results))
+"""
+
+
+def test_no_kernel_is_loaded_or_compiled_inside_a_cycle() -> None:
+    # a fresh interpreter: what CoreLoop() (and the body) loaded must be all the cycles need
+    import json
+    import subprocess
+    import sys
+
+    out = subprocess.run(
+        [sys.executable, "-c", LOAD_CHECK], capture_output=True, text=True, timeout=300, check=True
+    )
+    results = json.loads(out.stdout.strip().splitlines()[-1])
+    for skill, r in results.items():
+        assert r["success"], skill
+        grew = {k: (r["before"].get(k, 0), n) for k, n in r["after"].items() if n != r["before"].get(k, 0)}
+        assert not grew, f"{skill}: kernels loaded during cycles: {grew}"

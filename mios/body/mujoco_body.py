@@ -58,6 +58,15 @@ class MujocoBody:
         self._time_offset = 0.0
         self.seed = seed
         self.reset(seed, overrides)
+        self._warm_up_kernels()
+
+    def _warm_up_kernels(self) -> None:
+        """Load the limit kernels (numba cache) now, on scratch arrays of the real types, so the
+        first control() does not pay for it; the simulation is not touched."""
+        d, a, z = self.data, self._qadr[0], np.zeros(N_JOINTS)
+        kernels.torque_limits(z, z.copy(), TAU_RATE_MAX_NMPS * DT_S, TAU_MAX_NM, z.copy())
+        q, dq, ddq = d.qpos[a : a + N_JOINTS].copy(), d.qvel[:N_JOINTS].copy(), d.qacc.copy()
+        kernels.joint_limit_code(q, dq, self._q_lo, self._q_hi, DQ_MAX_RADPS, ddq)
 
     # --- scene -----------------------------------------------------------------------------------
     def _compile(self) -> None:

@@ -430,16 +430,6 @@ def joint_limit_code(
 
 
 @nb.njit(**_JIT)
-def rotation_angle(R_a: np.ndarray, R_b: np.ndarray) -> float:
-    """Geodesic angle (rad) between two rotations: acos((tr(R_aᵀ R_b) − 1) / 2)."""
-    tr = 0.0
-    for i in range(3):
-        for j in range(3):
-            tr += R_a[i, j] * R_b[i, j]
-    return math.acos(max(-1.0, min(1.0, 0.5 * (tr - 1.0))))
-
-
-@nb.njit(**_JIT)
 def accumulate_costs(state: np.ndarray, F_ext: np.ndarray, tau_ext: np.ndarray, t: float) -> None:
     """Cost terms over a skill's execution; ``state`` = [t_first, t_prev, ∫‖f‖dt, max ‖f‖,
     ∫‖τ_ext‖dt, max ‖τ_ext‖] (updated in place, once per cycle)."""

@@ -21,7 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from mios.body.protocol import Body
-from mios.control.command import Command
+from mios.control.command import CARTESIAN, JOINT, Command
 from mios.control.pipeline import ControllerPipeline
 from mios.core.activity import Activity, HoldPose
 from mios.core.input import InputProcessor
@@ -65,8 +65,7 @@ class CoreLoop:
         self.fault: Fault | None = None
         self.cycles = 0
         self._zero_tau = np.zeros(N_JOINTS)  # what a stopped arm is sent (the brakes hold it)
-        # the skill engine's kernels are ready before the first cycle, not at the first skill's
-        skill_kernels.warm_up(self.idle.command.buffer.shape[0])
+        self._warm_up()
         self.restart()
 
     # --- state -----------------------------------------------------------------------------------
@@ -87,6 +86,26 @@ class CoreLoop:
         self.safety1.initialize(p, self.idle.command)
         self.pipeline.initialize(p)
         self.safety2.initialize()
+
+    def _warm_up(self) -> None:
+        """Load every compiled kernel of the cycle before the first one: a numba cache load takes
+        ~5 ms a kernel, a cold compile seconds. The pure stages (input, stage 1, controllers,
+        stage 2) run once, dry, in Cartesian and joint mode — the body is only read; ``restart``
+        then resets them. The skill engine's kernels are loaded too, so neither the first cycle
+        nor the first skill stalls the 1 kHz loop."""
+        skill_kernels.warm_up(self.idle.command.buffer.shape[0])
+        p, cmd = self.percept, Command()
+        self.input.update(p)
+        cmd.hold(p)
+        for mode in (JOINT, CARTESIAN):
+            cmd.mode = mode
+            self.safety1.initialize(p, cmd)
+            self.safety1.filter(p, cmd)
+            tau = self.pipeline.step(p, self.safety1.out)
+            self.safety2.filter(p, tau)
+            self.safety2.reflex(p)
+        self.safety1.clamped = 0
+        self.safety1.last_violation = None
 
     def start_activity(self, activity: Activity) -> None:
         """Start ``activity`` now (the loop's thread only). The previous one is aborted."""

@@ -10,7 +10,6 @@ import math
 
 import numpy as np
 
-from mios.control import kernels
 from mios.core.percept import Vec
 from mios.errors import ValidationError
 
@@ -62,8 +61,11 @@ def matrix_from_rotvec(rx: float, ry: float, rz: float, out: Vec) -> Vec:
 
 
 def rotation_angle_between(R_a: Vec, R_b: Vec) -> float:
-    """Geodesic angle (rad) between two rotations, without allocating: acos((tr(Ra^T Rb) - 1)/2)."""
-    return float(kernels.rotation_angle(R_a, R_b))
+    """Geodesic angle (rad) between two rotations: acos((tr(Ra^T Rb) - 1)/2). Plain Python (it
+    serves reasons and heuristics; the per-cycle pose check is compiled in PoseReached)."""
+    a, b = R_a[:3, :3].tolist(), R_b[:3, :3].tolist()
+    tr = sum(a[i][j] * b[i][j] for i in range(3) for j in range(3))
+    return math.acos(max(-1.0, min(1.0, 0.5 * (tr - 1.0))))
 
 
 def position_distance(T_a: Vec, T_b: Vec) -> float:
