@@ -399,3 +399,16 @@ def test_no_kernel_is_loaded_or_compiled_inside_a_cycle() -> None:
         assert r["success"], skill
         grew = {k: (r["before"].get(k, 0), n) for k, n in r["after"].items() if n != r["before"].get(k, 0)}
         assert not grew, f"{skill}: kernels loaded during cycles: {grew}"
+
+
+def test_a_rebound_percept_array_is_refused_before_the_robot_moves() -> None:
+    p = Percept()
+    p.O_T_EE[:3, 3] = (0.4, 0.0, 0.4)
+    assert p.skill_input_intact()
+    goal = p.O_T_EE.copy()
+    goal[0, 3] += 0.05
+    p.O_T_EE = p.O_T_EE.copy()  # rebound: the kernels would no longer see the pose
+    skill = REG.create("move", {"Goal": goal})
+    c = skill.cycle(p)
+    assert skill.result is not None and skill.result.error.code == "initialize_failed"
+    assert "rebound" in skill.result.error.message and c.stop

@@ -51,35 +51,24 @@ class Percept:
     # body status
     body_error: str | None = None
     brakes_locked: bool = False
-    # (38,) flat buffer the compiled skill kernels read (set up in __post_init__)
+    # (36,) flat buffer the compiled skill kernels read (set up in __post_init__)
     skill_input: Vec = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
-        # what the compiled skill engine reads, as one flat buffer (kernels take it in one
-        # argument): [time_s, gripper_grasped, O_T_EE (16, row-major), O_F_ext (6), tau_ext (7),
-        # q (7)];
-        # the array fields are views into it and the two scalars are mirrored on assignment
+        # the arrays the compiled skill engine reads, as one flat buffer (a kernel takes it in one
+        # argument): [O_T_EE (16, row-major), O_F_ext (6), tau_ext (7), q (7)]; the fields are
+        # views into it, so they must be updated in place (``p.q[:] = …``), never rebound
         buf = np.zeros(SKILL_INPUT_SIZE)
         for name, start in _IN_VIEWS.items():
             a = np.asarray(getattr(self, name), dtype=np.float64)
             view = buf[start : start + a.size].reshape(a.shape)
             view[...] = a
-            object.__setattr__(self, name, view)
-        buf[IN_TIME] = self.time_s
-        buf[IN_GRASPED] = 1.0 if self.gripper_grasped else 0.0
-        object.__setattr__(self, "skill_input", buf)
+            setattr(self, name, view)
+        self.skill_input = buf
 
-    def __setattr__(self, name: str, value: Any) -> None:
-        d = self.__dict__
-        if "skill_input" in d:
-            if name == "time_s":
-                d["skill_input"][IN_TIME] = value
-            elif name == "gripper_grasped":
-                d["skill_input"][IN_GRASPED] = 1.0 if value else 0.0
-            elif name in _IN_VIEWS:
-                getattr(self, name)[...] = value  # the buffer stays the single storage
-                return
-        object.__setattr__(self, name, value)
+    def skill_input_intact(self) -> bool:
+        """True if the array fields still are the views of ``skill_input`` (none was rebound)."""
+        return all(getattr(self, name).base is self.skill_input for name in _IN_VIEWS)
 
     def copy_into(self, other: Percept, model_terms: bool = True) -> None:
         """Copy the fields into ``other`` without allocating; ``model_terms=False`` skips M, c, g,
@@ -94,8 +83,8 @@ class Percept:
 
 
 # layout of Percept.skill_input (see mios.skills.kernels)
-IN_TIME, IN_GRASPED, IN_T, IN_F, IN_TAU, IN_Q = 0, 1, 2, 18, 24, 31
-SKILL_INPUT_SIZE = 38
+IN_T, IN_F, IN_TAU, IN_Q = 0, 16, 22, 29
+SKILL_INPUT_SIZE = 36
 _IN_VIEWS = {"O_T_EE": IN_T, "O_F_ext": IN_F, "tau_ext": IN_TAU, "q": IN_Q}
 
 _MEASURED = ("q", "dq", "tau_J", "tau_ext", "O_T_EE", "O_dP_EE", "O_F_ext")

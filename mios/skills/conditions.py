@@ -25,7 +25,7 @@ from mios.skills.program import Compiled
 
 
 def _kernel_check(c: Compiled, p: Percept, t: float) -> int:
-    return int(sk.condition_check(c.block, p.skill_input, t))
+    return int(sk.condition_check(c.block, p.skill_input, 1.0 if p.gripper_grasped else 0.0, t))
 
 
 class Condition:

@@ -12,10 +12,10 @@ in :mod:`mios.skills.policy_kernels`, the condition checks in :mod:`mios.skills.
 :mod:`mios.skills.program` and the policy and condition classes write the blocks. The command
 buffer ``C`` (74,) is :class:`mios.control.command.Command`'s flat buffer: ``O_T_EE_d`` row-major
 at 0, ``O_dP_EE_d`` at 16, ``K_x`` 22, ``F_d`` 28, ``F_ff`` 34, ``force_axes`` 40, ``q_d`` 46,
-``dq_d`` 53. Ω comes as ``X`` = ``Percept.skill_input`` (38,): time, grasped (1.0 / 0.0), O_T_EE
-(16, row-major), O_F_ext (6), tau_ext (7), q (7); the time ``t`` (s) is passed on its own (a policy
-may be stepped at another time than Ω's). The maths is that of the policy and condition classes
-(documented there) and is tested against it.
+``dq_d`` 53. Ω comes as ``X`` = ``Percept.skill_input`` (36,): O_T_EE (16, row-major), O_F_ext
+(6), tau_ext (7), q (7); ``g`` says whether the gripper holds an object (1.0 / 0.0), and the time
+``t`` (s) is passed on its own (a policy may be stepped at another time than Ω's). The maths is
+that of the policy and condition classes (documented there) and is tested against it.
 """
 
 from __future__ import annotations
@@ -35,7 +35,6 @@ from mios.skills.layout import (
     Q_SUC,
     SP_SIZE,
     X_F,
-    X_GRASPED,
     X_Q,
     X_T,
     X_TAU,
@@ -47,17 +46,17 @@ _JIT = JIT
 
 
 @nb.njit(**_JIT)
-def _inputs(X: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, float]:
-    """Views of Percept.skill_input: O_T_EE (4,4), O_F_ext (6,), tau_ext (7,), q (7,), grasped."""
+def _inputs(X: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Views of Percept.skill_input: O_T_EE (4,4), O_F_ext (6,), tau_ext (7,), q (7,)."""
     T = X[X_T : X_T + 16].reshape((4, 4))
-    return T, X[X_F : X_F + 6], X[X_TAU : X_TAU + 7], X[X_Q : X_Q + 7], X[X_GRASPED]
+    return T, X[X_F : X_F + 6], X[X_TAU : X_TAU + 7], X[X_Q : X_Q + 7]
 
 
 # ---- entry points (called from Python; few arguments keep the call overhead low) -----------
 @nb.njit(**_JIT)
 def policy_step(P: np.ndarray, X: np.ndarray, t: float, C: np.ndarray) -> None:
     """Step the policy block(s) ``P`` at time t on the percept X into the command buffer C."""
-    T, F, _, _, _ = _inputs(X)
+    T, F, _, _ = _inputs(X)
     program_step(P, 0, T, F, t, C)
 
 
@@ -68,7 +67,7 @@ def policy_done(P: np.ndarray, t: float) -> bool:
 
 @nb.njit(**_JIT)
 def run_primitive(PP: np.ndarray, X: np.ndarray, t: float, C: np.ndarray) -> int:
-    T, F, _, _, _ = _inputs(X)
+    T, F, _, _ = _inputs(X)
     return primitive_step(PP, T, F, t, C)
 
 
@@ -78,9 +77,9 @@ def primitive_done(PP: np.ndarray, t: float) -> bool:
 
 
 @nb.njit(**_JIT)
-def condition_check(B: np.ndarray, X: np.ndarray, t: float) -> int:
+def condition_check(B: np.ndarray, X: np.ndarray, g: float, t: float) -> int:
     """``condition_value`` of the single condition block B."""
-    T, F, _, q, g = _inputs(X)
+    T, F, _, q = _inputs(X)
     return condition_value(B, 0, T, F, q, g, t)
 
 
@@ -105,17 +104,19 @@ def _checks(
 
 
 @nb.njit(**_JIT)
-def skill_checks(Q: np.ndarray, X: np.ndarray, t: float) -> int:
+def skill_checks(Q: np.ndarray, X: np.ndarray, g: float, t: float) -> int:
     """One skill cycle's bookkeeping (Alg. 2): accumulate the cost terms, then check the error
     conditions (any), then the success conditions (all) of the condition program Q.
     Returns the index (0-based, in block order) of the first error condition that holds, −1 if
     none holds and not all success conditions hold, −2 if none holds and all of them hold."""
-    T, F, tau, q, g = _inputs(X)
+    T, F, tau, q = _inputs(X)
     return _checks(Q, T, F, tau, q, g, t)
 
 
 @nb.njit(**_JIT)
-def skill_step(Q: np.ndarray, PP: np.ndarray, X: np.ndarray, t: float, C: np.ndarray, py_ok: int) -> int:
+def skill_step(
+    Q: np.ndarray, PP: np.ndarray, X: np.ndarray, g: float, t: float, C: np.ndarray, py_ok: int
+) -> int:
     """A whole skill cycle in s_π when its active primitive is compiled: the checks of
     ``skill_checks``, then — if nothing ended or switched — the primitive's step. ``py_ok`` says
     whether the skill's Python success conditions (if any) hold; success needs them and all of Q's.
@@ -123,7 +124,7 @@ def skill_step(Q: np.ndarray, PP: np.ndarray, X: np.ndarray, t: float, C: np.nda
     is done (a transition or the terminal logic is due); −1: stepped; ≤ −10: stepped and F_d
     contradicts on axis −10 − r. On every return but −1 and ≤ −10 nothing was stepped, and a
     repeated check at the same t is idempotent (so the caller may redo the cycle generically)."""
-    T, F, tau, q, g = _inputs(X)
+    T, F, tau, q = _inputs(X)
     r = _checks(Q, T, F, tau, q, g, t)
     if r >= 0 or (r == -2 and py_ok != 0):
         return r
@@ -153,7 +154,7 @@ def warm_up(command_size: int) -> None:
     policy_done(empty, 0.0)
     run_primitive(PP, X, 0.0, C)
     primitive_done(PP, 0.0)
-    condition_check(np.zeros(2), X, 0.0)
-    skill_checks(Q, X, 0.0)
-    skill_step(Q, PP, X, 0.0, C, 1)
+    condition_check(np.zeros(2), X, 0.0, 0.0)
+    skill_checks(Q, X, 0.0, 0.0)
+    skill_step(Q, PP, X, 0.0, 0.0, C, 1)
     spiral_radius_angle(np.zeros(SP_SIZE), 0, 0.0)

@@ -5,7 +5,7 @@ flat buffers the kernels take (see :mod:`mios.skills.kernels`). Constants only.
 
 from __future__ import annotations
 
-from mios.core.percept import IN_F, IN_GRASPED, IN_Q, IN_T, IN_TAU, IN_TIME
+from mios.core.percept import IN_F, IN_Q, IN_T, IN_TAU
 
 # compile options shared by the skill kernels (numba, cached on disk)
 JIT = {"cache": True, "nogil": True, "fastmath": False, "error_model": "numpy"}
@@ -60,8 +60,8 @@ JM_SIZE = JM_PROF + 7 * PROF_SIZE
 
 # a primitive's program: [flags, held pose set-point (16, row-major)] then the policy blocks
 PRIM_HEAD = 17
-# Percept.skill_input: [time_s, gripper_grasped, O_T_EE (16), O_F_ext (6), tau_ext (7), q (7)]
-X_TIME, X_GRASPED, X_T, X_F, X_TAU, X_Q = IN_TIME, IN_GRASPED, IN_T, IN_F, IN_TAU, IN_Q
+# Percept.skill_input: [O_T_EE (16), O_F_ext (6), tau_ext (7), q (7)]
+X_T, X_F, X_TAU, X_Q = IN_T, IN_F, IN_TAU, IN_Q
 
 # ---- condition opcodes and payload layouts -----------------------------------------------------
 CD_DEFAULT, CD_POSE, CD_GRASPED, CD_LOST, CD_TIMEOUT, CD_FORCE, CD_ROI, CD_DEPTH = 1, 2, 3, 4, 5, 6, 7, 8

@@ -119,4 +119,4 @@ class ConditionProgram:
 
     def check(self, p: Percept, t: float) -> int:
         """``kernels.skill_checks`` on this program (see there for the result)."""
-        return int(kernels.skill_checks(self.Q, p.skill_input, t))
+        return int(kernels.skill_checks(self.Q, p.skill_input, 1.0 if p.gripper_grasped else 0.0, t))

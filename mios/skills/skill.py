@@ -196,6 +196,11 @@ class Skill:
         t = p.time_s
         self._t_start = t
         self.state = S0
+        if not p.skill_input_intact():
+            raise SkillError(
+                "the percept's O_T_EE / O_F_ext / tau_ext / q arrays were rebound instead of updated "
+                "in place; the compiled skill engine reads them from Percept.skill_input"
+            )
         self.success = False
         self.result = None
         self._visited = []
@@ -241,7 +246,8 @@ class Skill:
                 if not cond.check(p, t):
                     py_ok = 0
                     break
-            r = sk.skill_step(chk.Q, prim.program, p.skill_input, t, c.buffer, py_ok)
+            g = 1.0 if p.gripper_grasped else 0.0
+            r = sk.skill_step(chk.Q, prim.program, p.skill_input, g, t, c.buffer, py_ok)
             if r == -1:
                 for pol in prim.side:  # gripper-only policies
                     pol.step(p, t, c)
