@@ -58,6 +58,7 @@ class CartesianImpedance:
     def initialize(self, p: Percept) -> None:
         self.h_i[:] = 0.0
         self._update_lambda(p)
+        self._cycle = 0  # the refresh phase restarts with the controller (deterministic restarts)
 
     def _update_lambda(self, p: Percept) -> None:
         Minv_JT = np.linalg.solve(p.M, p.J.T)  # (7,6)

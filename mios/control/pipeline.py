@@ -41,6 +41,8 @@ class ControllerPipeline:
             c.initialize(p)
         self.mode = mode
         self._blend_left = 0
+        self.tau[:] = 0.0  # nothing sent yet
+        self._tau_from[:] = 0.0
 
     def set_adaptive(self, controller: AdaptiveImpedance, p: Percept) -> None:
         """Swap in an adaptive controller with a skill's own meta parameters."""
