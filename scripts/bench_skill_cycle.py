@@ -21,7 +21,8 @@ from mios.skills.conditions import Condition
 from mios.skills.policies import CartesianMotion, ConstantWrench, LissajousWrench, Stiffness
 from mios.skills.primitive import ManipulationGraph, Primitive
 from mios.skills.registry import default_registry
-from mios.skills.skill import COMMON_PARAMETERS, Skill, SkillSpec
+from mios.skills.skill import Skill
+from mios.skills.spec import COMMON_PARAMETERS, SkillSpec
 
 
 class WiggleInsert(Skill):

@@ -95,7 +95,7 @@ def test_grpc_client_runs_a_task_and_streams_state(daemon: ThreadDaemon, rpc: Rp
     with grpc.insecure_channel(daemon.urls.grpc_target) as ch:
         stub = agent_pb2_grpc.AgentStub(ch)
         skill = agent_pb2.SkillSpec(skill="move", name="approach", objects={"Goal": "hole_approach"},
-                                    parameters_json=json.dumps({"dX_d": [0.2, 0.5]}))  # fmt: skip
+                                    parameters_json=json.dumps({"dX_d": [0.03, 0.5]}))  # fmt: skip
         uuid = stub.StartTask(agent_pb2.StartTaskRequest(skills=[skill]), timeout=10).task_uuid
         frames = list(stub.StreamState(agent_pb2.StreamStateRequest(rate=100, duration=0.3), timeout=10))
         r = stub.WaitForTask(agent_pb2.WaitForTaskRequest(task_uuid=uuid, timeout=20), timeout=30)
@@ -159,7 +159,7 @@ def test_stop_task_mid_task_holds_still(rpc: RpcClient) -> None:
     far = approach.copy()
     far[12:15] += (-0.15, 0.1, 0.15)
     rpc.call("set_object", {"object": "far", "O_T_OB": far.tolist()})
-    slow = {"skill": "move", "objects": {"Goal": "far"}, "parameters": {"dX_d": [0.1, 0.5]}}
+    slow = {"skill": "move", "objects": {"Goal": "far"}, "parameters": {"dX_d": [0.02, 0.5]}}
     uuid = rpc.call("start_task", {"skills": [slow]})["task_uuid"]
     time.sleep(0.15)
     assert rpc.call("get_state")["task_uuid"] == uuid

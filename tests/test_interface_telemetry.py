@@ -66,7 +66,11 @@ def test_rate_and_loss_200hz(iface: RunningInterface) -> None:
     time.sleep(0.05)
     sink.close()
     frames = [f for _, f in sink.frames]
-    assert 180 <= len(frames) <= 220, len(frames)
+    # the rate over the arrival window (the 1 s between the two calls also holds their latency,
+    # which a loaded 2-core machine stretches)
+    arrivals = [t for t, _ in sink.frames]
+    rate = (len(arrivals) - 1) / (arrivals[-1] - arrivals[0])
+    assert 150 <= len(frames) <= 220 and 180 <= rate <= 220, (len(frames), rate)
     seqs = [f["seq"] for f in frames]
     assert seqs == list(range(seqs[0], seqs[0] + len(seqs)))  # contiguous: no loss, no reordering
     assert set(frames[0]) == {"subscription", "seq", "time", "q", "mode"} and len(frames[0]["q"]) == 7

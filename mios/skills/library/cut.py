@@ -34,7 +34,8 @@ from mios.skills.policies import CartesianMotion, ConstantWrench, MoveUntilConta
 from mios.skills.policy import Policy
 from mios.skills.primitive import ManipulationGraph, Primitive
 from mios.skills.program import Compiled
-from mios.skills.skill import COMMON_PARAMETERS, Skill, SkillSpec
+from mios.skills.skill import Skill
+from mios.skills.spec import COMMON_PARAMETERS, SkillSpec
 
 CUT_SPECS = (
     ParamSpec("v_contact_mps", 0.02, 0.001, 0.2, "m/s", learnable=True, description="speed toward Surface"),

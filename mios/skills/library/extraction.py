@@ -25,7 +25,8 @@ from mios.skills.library.common import motion_specs, wiggle_specs
 from mios.skills.parameters import ParamSpec, merge_specs
 from mios.skills.policies import CartesianMotion, LissajousWrench, Stiffness
 from mios.skills.primitive import ManipulationGraph, Primitive
-from mios.skills.skill import COMMON_PARAMETERS, Skill, SkillSpec
+from mios.skills.skill import Skill
+from mios.skills.spec import COMMON_PARAMETERS, SkillSpec
 
 EXTRACTION_SPECS = (
     ParamSpec("f_max_N", 40.0, 0.0, 150.0, "N", description="maximum external force ‖f_ext‖"),

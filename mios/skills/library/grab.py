@@ -26,7 +26,8 @@ from mios.skills.library.common import motion_specs
 from mios.skills.parameters import ParamSpec, merge_specs
 from mios.skills.policies import CartesianMotion, GripperAction
 from mios.skills.primitive import ManipulationGraph, Primitive
-from mios.skills.skill import COMMON_PARAMETERS, Skill, SkillSpec
+from mios.skills.skill import Skill
+from mios.skills.spec import COMMON_PARAMETERS, SkillSpec
 
 
 def raised(T: Vec, dz_m: float) -> Vec:

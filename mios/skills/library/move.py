@@ -12,7 +12,8 @@ from mios.skills.library.common import motion_specs
 from mios.skills.motion import CartesianMotion
 from mios.skills.parameters import ParamSpec, merge_specs
 from mios.skills.primitive import ManipulationGraph, Primitive
-from mios.skills.skill import COMMON_PARAMETERS, Skill, SkillSpec
+from mios.skills.skill import Skill
+from mios.skills.spec import COMMON_PARAMETERS, SkillSpec
 
 
 class Move(Skill):

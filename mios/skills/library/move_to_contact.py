@@ -15,7 +15,8 @@ from mios.skills.conditions import Condition, Predicate
 from mios.skills.parameters import ParamSpec, merge_specs
 from mios.skills.policies import MoveUntilContact
 from mios.skills.primitive import ManipulationGraph, Primitive
-from mios.skills.skill import COMMON_PARAMETERS, Skill, SkillSpec
+from mios.skills.skill import Skill
+from mios.skills.spec import COMMON_PARAMETERS, SkillSpec
 
 CONTACT_SPECS = (
     ParamSpec("v_contact_mps", 0.02, 0.001, 0.2, "m/s", learnable=True, description="approach speed"),

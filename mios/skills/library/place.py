@@ -27,7 +27,8 @@ from mios.skills.library.grab import keep_posture, raised
 from mios.skills.parameters import ParamSpec, merge_specs
 from mios.skills.policies import CartesianMotion, GripperAction, MoveUntilContact, Stiffness
 from mios.skills.primitive import ManipulationGraph, Primitive
-from mios.skills.skill import COMMON_PARAMETERS, Skill, SkillSpec
+from mios.skills.skill import Skill
+from mios.skills.spec import COMMON_PARAMETERS, SkillSpec
 
 PLACE_SPECS = (
     ParamSpec("approach_height_m", 0.05, 0.005, 0.2, "m", description="approach this far above Goal"),

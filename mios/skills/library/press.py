@@ -25,7 +25,8 @@ from mios.skills.parameters import ParamSpec, merge_specs
 from mios.skills.policies import CartesianMotion, GripperAction, MoveUntilContact
 from mios.skills.policy import Policy
 from mios.skills.primitive import ManipulationGraph, Primitive, Transition
-from mios.skills.skill import COMMON_PARAMETERS, Skill, SkillSpec
+from mios.skills.skill import Skill
+from mios.skills.spec import COMMON_PARAMETERS, SkillSpec
 
 DOWN = (0.0, 0.0, -1.0)
 

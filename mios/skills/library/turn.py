@@ -23,7 +23,8 @@ from mios.skills.library.grab import keep_posture
 from mios.skills.parameters import ParamSpec, merge_specs
 from mios.skills.policies import CartesianMotion, Stiffness
 from mios.skills.primitive import ManipulationGraph, Primitive
-from mios.skills.skill import COMMON_PARAMETERS, Skill, SkillSpec
+from mios.skills.skill import Skill
+from mios.skills.spec import COMMON_PARAMETERS, SkillSpec
 
 TURN_SPECS = (
     ParamSpec("angle", math.pi / 2, -math.pi, math.pi, "rad", description="turn about the tool z axis"),
