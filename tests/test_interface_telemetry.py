@@ -52,6 +52,13 @@ class Sink:
         self.sock.close()
 
 
+def arrival_rate(sink: Sink) -> float:
+    """Frames per second over the arrival window: the sender's rate, not the test's sleep (the
+    calls around a sleep take their own time, which a loaded 2-core machine stretches)."""
+    t = [a for a, _ in sink.frames]
+    return (len(t) - 1) / (t[-1] - t[0])
+
+
 def subscribe(c: RpcClient, sink: Sink, **kw: Any) -> str:
     params = {"host": "127.0.0.1", "port": sink.port, **kw}
     return str(c.call("subscribe_telemetry", params)["subscription"])
@@ -66,10 +73,7 @@ def test_rate_and_loss_200hz(iface: RunningInterface) -> None:
     time.sleep(0.05)
     sink.close()
     frames = [f for _, f in sink.frames]
-    # the rate over the arrival window (the 1 s between the two calls also holds their latency,
-    # which a loaded 2-core machine stretches)
-    arrivals = [t for t, _ in sink.frames]
-    rate = (len(arrivals) - 1) / (arrivals[-1] - arrivals[0])
+    rate = arrival_rate(sink)
     assert 150 <= len(frames) <= 220 and 180 <= rate <= 220, (len(frames), rate)
     seqs = [f["seq"] for f in frames]
     assert seqs == list(range(seqs[0], seqs[0] + len(seqs)))  # contiguous: no loss, no reordering
@@ -118,7 +122,9 @@ def test_several_subscribers_and_protobuf(iface: RunningInterface) -> None:
         s.close()
     assert len(set(ids)) == 3
     counts = [len(s.frames) for s in sinks]
-    assert 42 <= counts[0] <= 58 and 110 <= counts[1] <= 140 and 42 <= counts[2] <= 58, counts
+    rates = [arrival_rate(s) for s in sinks]
+    assert 30 <= counts[0] <= 70 and 80 <= counts[1] <= 175 and 30 <= counts[2] <= 70, counts
+    assert 85 <= rates[0] <= 115 and 215 <= rates[1] <= 285 and 85 <= rates[2] <= 115, rates
     pb = sinks[2].frames[0][1]
     assert pb["subscription"] == ids[2] and len(pb["O_T_EE"]) == 16 and pb["mode"] == "idle"
 

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import threading
+import time
 from pathlib import Path
 from typing import Any
 
@@ -44,11 +45,13 @@ def test_experiment_survives_an_agent_killed_mid_run(fleet: Fleet, tmp_path: Pat
     store = open_store(str(tmp_path / "learn.sqlite"))
     victim = fleet.daemons[0]
     killed_after: list[int] = []
+    killed_at: list[float] = []
 
     def on_trial(doc: dict[str, Any], engine: Any) -> None:
         if len(engine.finished) == 4 and not killed_after:
             victim.kill()  # SIGKILL: the connection drops mid-trial or between trials
             killed_after.append(len(engine.finished))
+            killed_at.append(time.time())  # the clock of the trials' finished_at
 
     opts = RunOptions(trials=12, seed=3, population=6, prior="none", engine=EngineConfig(agent_wait_s=20))
     exp = Experiment(problem, fleet.urls, store, opts, on_trial=on_trial)
@@ -58,9 +61,11 @@ def test_experiment_survives_an_agent_killed_mid_run(fleet: Fleet, tmp_path: Pat
     trials = exp.engine.finished
     _check_trials(trials, 12)
     assert summary["trials"] == 12 and summary["state"] == "finished"
-    # after the kill the victim finished nothing more; the other two took over
-    late = [t for t in trials if t["finished_at"] > trials[3]["finished_at"] + 1.0]
+    # after the kill the victim finished nothing more; the other two took over (a trial the
+    # victim had in flight may have been reported before its process was reaped: 0.2 s slack)
+    late = [t for t in trials if t["finished_at"] > killed_at[0] + 0.2]
     assert late and all(t["agent"] != victim.ws for t in late)
+    assert sum(t["agent"] == victim.ws for t in trials) <= 5  # ≤ 4 before the kill, ≤ 1 in flight
     assert sum(summary["trials_per_agent"].values()) == 12
     # the store holds the same 12 trials, and the optimiser was told all of them in order
     stored = store.trials(exp.key)

@@ -312,6 +312,7 @@ CUT_ROLES = {
         ("insertion", "move_to_contact", {"Goal": "hole"}, None),  # a Python success condition
         ("insertion", "joint_move", {"Goal": "hole"}, {"q_goal": Q_AWAY}),  # joint mode
         ("task_board", "grab", {"Object": "key"}, None),  # Python conditions, a gripper policy
+        ("task_board", "turn", {}, None),  # success latches, then waits for the motion's end
         ("cutting", "cut", CUT_ROLES, None),  # force control, a measuring policy, Python conditions
     ],
 )

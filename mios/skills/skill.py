@@ -176,11 +176,14 @@ class Skill:
             for cond in chk.errors_python:
                 if cond.check(p, t):  # the generic path reports it (or a compiled one first)
                     return self._cycle(p, t, c)
-            py_ok = 1
-            for cond in chk.successes_python:
-                if not cond.check(p, t):
-                    py_ok = 0
-                    break
+            # py_ok: may the kernel stop for success? Not once it is latched (the skill then waits
+            # for its terminal primitive), else only if the Python success conditions hold too
+            py_ok = 0 if self.success else 1
+            if py_ok:
+                for cond in chk.successes_python:
+                    if not cond.check(p, t):
+                        py_ok = 0
+                        break
             g = 1.0 if p.gripper_grasped else 0.0
             r = sk.skill_step(chk.Q, prim.program, p.skill_input, g, t, c.buffer, py_ok)
             if r == -1:
@@ -213,8 +216,6 @@ class Skill:
                         ok = False
                         break
             self.success = ok
-            if ok:
-                self._fast = None  # success latched (terminate_on_success False): generic path
         graph, active = self._graph, self.active
         if graph is None or active is None:
             raise SkillError(f"skill {self.name}: cycle in s_pi without an active primitive")
@@ -276,11 +277,7 @@ class Skill:
         self.command.K_x[...] = self.params.vector("K_x")
         self._graph.enter(prim, p, t, self.command)
         self.active = prim
-        fast = (
-            prim.compiled
-            and all(tr.condition is None for tr in self._graph.edges[prim.name])
-            and not (self.success and not self.terminate_on_success)
-        )
+        fast = prim.compiled and all(tr.condition is None for tr in self._graph.edges[prim.name])
         self._fast = prim if fast else None
         self._visited.append(prim.name)
 
