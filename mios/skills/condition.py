@@ -23,7 +23,7 @@ from mios.skills.program import Compiled
 
 def kernel_check(c: Compiled, p: Percept, t: float) -> int:
     """The compiled condition ``c`` on Ω at t: 0 false, > 0 true (see kernels.condition_check)."""
-    return int(sk.condition_check(c.block, p.skill_input, 1.0 if p.gripper_grasped else 0.0, t))
+    return int(sk.condition_check(c.block, p.skill_input, 1.0 if p.gripper_grasped else 0.0, float(t)))
 
 
 class Condition:
@@ -44,10 +44,8 @@ class Condition:
         return f"{type(self).__name__} is true"
 
 
-class All(Condition):
-    """Conjunction c_1 ∧ … ∧ c_n (an empty conjunction is true)."""
-
-    code = "all"
+class _Combination(Condition):
+    """A condition over several conditions (initialized together)."""
 
     def __init__(self, *conditions: Condition) -> None:
         self.conditions: tuple[Condition, ...] = conditions
@@ -55,6 +53,12 @@ class All(Condition):
     def initialize(self, p: Percept, t: float) -> None:
         for c in self.conditions:
             c.initialize(p, t)
+
+
+class All(_Combination):
+    """Conjunction c_1 ∧ … ∧ c_n (an empty conjunction is true)."""
+
+    code = "all"
 
     def check(self, p: Percept, t: float) -> bool:
         return all(c.check(p, t) for c in self.conditions)
@@ -63,17 +67,10 @@ class All(Condition):
         return min((c.value(p, t) for c in self.conditions), default=1.0)
 
 
-class Any(Condition):
+class Any(_Combination):
     """Disjunction c_1 ∨ … ∨ c_n (an empty disjunction is false)."""
 
     code = "any"
-
-    def __init__(self, *conditions: Condition) -> None:
-        self.conditions: tuple[Condition, ...] = conditions
-
-    def initialize(self, p: Percept, t: float) -> None:
-        for c in self.conditions:
-            c.initialize(p, t)
 
     def check(self, p: Percept, t: float) -> bool:
         return any(c.check(p, t) for c in self.conditions)

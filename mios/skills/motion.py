@@ -149,10 +149,10 @@ class CartesianMotion(Compiled, ch.Policy):
     def step(self, p: Percept, t: float, c: Command) -> None:
         if c.mode != CARTESIAN:
             c.mode = CARTESIAN
-        sk.policy_step(self.block, p.skill_input, t, c.buffer)
+        sk.policy_step(self.block, p.skill_input, float(t), c.buffer)
 
     def done(self, p: Percept, t: float) -> bool:
-        return bool(sk.policy_done(self.block, t))
+        return bool(sk.policy_done(self.block, float(t)))
 
     def at(self, t: float) -> tuple[tuple[float, float], tuple[float, float]]:
         """Path coordinates ((s, φ), (ṡ, φ̇)) at time t from ruckig itself (for checking the kernel)."""
@@ -225,10 +225,10 @@ class JointMotion(Compiled, ch.Policy):
     def step(self, p: Percept, t: float, c: Command) -> None:
         if c.mode != JOINT:
             c.mode = JOINT
-        sk.policy_step(self.block, p.skill_input, t, c.buffer)
+        sk.policy_step(self.block, p.skill_input, float(t), c.buffer)
 
     def done(self, p: Percept, t: float) -> bool:
-        return bool(sk.policy_done(self.block, t))
+        return bool(sk.policy_done(self.block, float(t)))
 
     def at(self, t: float) -> tuple[list[float], list[float]]:
         """(q, dq) at time t from ruckig itself (for checking the kernel)."""

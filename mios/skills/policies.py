@@ -89,10 +89,10 @@ class TwistMotion(Compiled, Policy):
     def step(self, p: Percept, t: float, c: Command) -> None:
         if c.mode != CARTESIAN:
             c.mode = CARTESIAN
-        sk.policy_step(self.block, p.skill_input, t, c.buffer)
+        sk.policy_step(self.block, p.skill_input, float(t), c.buffer)
 
     def done(self, p: Percept, t: float) -> bool:
-        return bool(sk.policy_done(self.block, t))
+        return bool(sk.policy_done(self.block, float(t)))
 
 
 class MoveUntilContact(TwistMotion):
@@ -169,7 +169,7 @@ class ConstantWrench(Compiled, Policy):
                 c.force_axes[i] = 1.0
 
     def step(self, p: Percept, t: float, c: Command) -> None:
-        sk.policy_step(self.block, p.skill_input, t, c.buffer)
+        sk.policy_step(self.block, p.skill_input, float(t), c.buffer)
 
 
 class Stiffness(Compiled, Policy):

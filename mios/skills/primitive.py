@@ -145,7 +145,7 @@ class Primitive:
         if prog is not None:
             if self._sets_cartesian and c.mode != CARTESIAN:
                 c.mode = CARTESIAN
-            axis = sk.run_primitive(prog.P, p.skill_input, t, c.buffer)
+            axis = sk.run_primitive(prog.P, p.skill_input, float(t), c.buffer)
             for pol in self.side:
                 pol.step(p, t, c)
             return None if axis < 0 else self.contradiction(axis, c)
@@ -175,7 +175,7 @@ class Primitive:
     def done(self, p: Percept, t: float) -> bool:
         prog = self._program
         if prog is not None:
-            return bool(sk.primitive_done(prog.P, t)) and all(pol.done(p, t) for pol in self.side)
+            return bool(sk.primitive_done(prog.P, float(t))) and all(pol.done(p, t) for pol in self.side)
         return all(seg.done(p, t) for seg in self.segments)
 
     def __repr__(self) -> str:

@@ -86,10 +86,10 @@ class PolicyProgram:
         self.hold = self.P[1:head].reshape(4, 4)  # (4,4) view
 
     def step(self, p: Percept, t: float, c: Any) -> None:
-        kernels.policy_step(self.blocks, p.skill_input, t, c.buffer)
+        kernels.policy_step(self.blocks, p.skill_input, float(t), c.buffer)
 
     def done(self, p: Percept, t: float) -> bool:
-        return bool(kernels.policy_done(self.blocks, t))
+        return bool(kernels.policy_done(self.blocks, float(t)))
 
 
 class ConditionProgram:
@@ -119,4 +119,4 @@ class ConditionProgram:
 
     def check(self, p: Percept, t: float) -> int:
         """``kernels.skill_checks`` on this program (see there for the result)."""
-        return int(kernels.skill_checks(self.Q, p.skill_input, 1.0 if p.gripper_grasped else 0.0, t))
+        return int(kernels.skill_checks(self.Q, p.skill_input, 1.0 if p.gripper_grasped else 0.0, float(t)))

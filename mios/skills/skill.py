@@ -185,7 +185,7 @@ class Skill:
                         py_ok = 0
                         break
             g = 1.0 if p.gripper_grasped else 0.0
-            r = sk.skill_step(chk.Q, prim.program, p.skill_input, g, t, c.buffer, py_ok)
+            r = sk.skill_step(chk.Q, prim.program, p.skill_input, g, float(t), c.buffer, py_ok)
             if r == -1:
                 for pol in prim.side:  # gripper-only policies
                     pol.step(p, t, c)

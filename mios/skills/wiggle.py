@@ -63,7 +63,7 @@ class _Wiggle(Compiled, ch.Policy):
         self._pl[lay.LW_T0S] = t
 
     def step(self, p: Percept, t: float, c: Command) -> None:
-        sk.policy_step(self.block, p.skill_input, t, c.buffer)
+        sk.policy_step(self.block, p.skill_input, float(t), c.buffer)
 
     def signal(self, i: int, t: float) -> float:
         """w_i(t) for axis i (the wiggle itself, for analysis and tests)."""

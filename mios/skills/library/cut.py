@@ -94,7 +94,7 @@ class ContactPathMeter(Compiled, Policy):
         self._pl[lay.ME_PREV : lay.ME_PREV + 3] = p.O_T_EE[:3, 3]
 
     def step(self, p: Percept, t: float, c: Command) -> None:
-        sk.policy_step(self.block, p.skill_input, t, c.buffer)
+        sk.policy_step(self.block, p.skill_input, float(t), c.buffer)
 
 
 class Cut(Skill):

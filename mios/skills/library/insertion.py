@@ -162,10 +162,10 @@ class AxialFollow(Compiled, ch.Policy):
         self._pl[lay.AX_TPREV] = t
 
     def step(self, p: Percept, t: float, c: Command) -> None:
-        sk.policy_step(self.block, p.skill_input, t, c.buffer)
+        sk.policy_step(self.block, p.skill_input, float(t), c.buffer)
 
     def done(self, p: Percept, t: float) -> bool:
-        return bool(sk.policy_done(self.block, t))
+        return bool(sk.policy_done(self.block, float(t)))
 
 
 class SpiralSearch(Compiled, ch.Policy):
@@ -219,11 +219,11 @@ class SpiralSearch(Compiled, ch.Policy):
 
     def radius_angle(self, tau: float) -> tuple[float, float]:
         """(r, θ) of the spiral at τ s after the start."""
-        r, th = sk.spiral_radius_angle(self._pl, 0, tau)
+        r, th = sk.spiral_radius_angle(self._pl, 0, float(tau))
         return float(r), float(th)
 
     def step(self, p: Percept, t: float, c: Command) -> None:
-        sk.policy_step(self.block, p.skill_input, t, c.buffer)
+        sk.policy_step(self.block, p.skill_input, float(t), c.buffer)
 
 
 class Insertion(Skill):
