@@ -23,7 +23,7 @@ from mios.skills.program import Compiled
 
 def kernel_check(c: Compiled, p: Percept, t: float) -> int:
     """The compiled condition ``c`` on Ω at t: 0 false, > 0 true (see kernels.condition_check)."""
-    return int(sk.condition_check(c.block, p.skill_input, 1.0 if p.gripper_grasped else 0.0, float(t)))
+    return int(sk.condition_check(c.block, p.skill_input, float(p.gripper_grasped), float(t)))
 
 
 class Condition:

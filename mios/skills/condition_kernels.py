@@ -53,10 +53,9 @@ from mios.skills.layout import (
 )
 
 nb: Any = numba
-_JIT = JIT
 
 
-@nb.njit(**_JIT)
+@nb.njit(**JIT)
 def condition_value(
     P: np.ndarray, i: int, T: np.ndarray, F: np.ndarray, q: np.ndarray, grasped: float, t: float
 ) -> int:

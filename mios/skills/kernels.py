@@ -42,10 +42,9 @@ from mios.skills.layout import (
 from mios.skills.policy_kernels import primitive_step, program_done, program_step, spiral_radius_angle
 
 nb: Any = numba
-_JIT = JIT
 
 
-@nb.njit(**_JIT)
+@nb.njit(**JIT)
 def _inputs(X: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Views of Percept.skill_input: O_T_EE (4,4), O_F_ext (6,), tau_ext (7,), q (7,)."""
     T = X[X_T : X_T + 16].reshape((4, 4))
@@ -53,37 +52,37 @@ def _inputs(X: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarr
 
 
 # ---- entry points (called from Python; few arguments keep the call overhead low) -----------
-@nb.njit(**_JIT)
+@nb.njit(**JIT)
 def policy_step(P: np.ndarray, X: np.ndarray, t: float, C: np.ndarray) -> None:
     """Step the policy block(s) ``P`` at time t on the percept X into the command buffer C."""
     T, F, _, _ = _inputs(X)
     program_step(P, 0, T, F, t, C)
 
 
-@nb.njit(**_JIT)
+@nb.njit(**JIT)
 def policy_done(P: np.ndarray, t: float) -> bool:
     return program_done(P, 0, t)
 
 
-@nb.njit(**_JIT)
+@nb.njit(**JIT)
 def run_primitive(PP: np.ndarray, X: np.ndarray, t: float, C: np.ndarray) -> int:
     T, F, _, _ = _inputs(X)
     return primitive_step(PP, T, F, t, C)
 
 
-@nb.njit(**_JIT)
+@nb.njit(**JIT)
 def primitive_done(PP: np.ndarray, t: float) -> bool:
     return program_done(PP, PRIM_HEAD, t)
 
 
-@nb.njit(**_JIT)
+@nb.njit(**JIT)
 def condition_check(B: np.ndarray, X: np.ndarray, g: float, t: float) -> int:
     """``condition_value`` of the single condition block B."""
     T, F, _, q = _inputs(X)
     return condition_value(B, 0, T, F, q, g, t)
 
 
-@nb.njit(**_JIT)
+@nb.njit(**JIT)
 def _checks(
     Q: np.ndarray, T: np.ndarray, F: np.ndarray, tau: np.ndarray, q: np.ndarray, g: float, t: float
 ) -> int:
@@ -103,7 +102,7 @@ def _checks(
     return -2
 
 
-@nb.njit(**_JIT)
+@nb.njit(**JIT)
 def skill_checks(Q: np.ndarray, X: np.ndarray, g: float, t: float) -> int:
     """One skill cycle's bookkeeping (Alg. 2): accumulate the cost terms, then check the error
     conditions (any), then the success conditions (all) of the condition program Q.
@@ -113,7 +112,7 @@ def skill_checks(Q: np.ndarray, X: np.ndarray, g: float, t: float) -> int:
     return _checks(Q, T, F, tau, q, g, t)
 
 
-@nb.njit(**_JIT)
+@nb.njit(**JIT)
 def skill_step(
     Q: np.ndarray, PP: np.ndarray, X: np.ndarray, g: float, t: float, C: np.ndarray, py_ok: int
 ) -> int:

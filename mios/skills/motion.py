@@ -23,12 +23,11 @@ from ruckig import InputParameter, Result, Ruckig, Trajectory
 from mios.control.command import CARTESIAN, JOINT, Command
 from mios.core.percept import N_JOINTS, Percept, Vec
 from mios.errors import SkillError
-from mios.skills import kernels as sk
 from mios.skills import layout as lay
 from mios.skills import policy as ch
 from mios.skills.geometry import rotvec_from_matrix
 from mios.skills.policy import FloatSeq
-from mios.skills.program import Compiled
+from mios.skills.program import CompiledPolicy
 
 GoalPose = Vec | Callable[[Percept], Vec]  # (4,4) O_T_EE goal, or computed from Ω at initialize
 
@@ -55,7 +54,7 @@ def _copy_profile(prof: object, out: Vec) -> None:
     out[31:38] = pr.j  # type: ignore[attr-defined]
 
 
-class CartesianMotion(Compiled, ch.Policy):
+class CartesianMotion(CompiledPolicy):
     """p2p motion of O_T_EE_d from the measured pose at ``initialize`` to ``goal``.
 
     Limits are [translational, rotational]: v_max = (m/s, rad/s), a_max = (m/s², rad/s²),
@@ -91,6 +90,7 @@ class CartesianMotion(Compiled, ch.Policy):
 
     OP = lay.OP_CART
     SIZE = lay.CM_SIZE
+    MODE = CARTESIAN
 
     def initialize(self, p: Percept, t: float) -> None:
         super().initialize(p, t)
@@ -146,14 +146,6 @@ class CartesianMotion(Compiled, ch.Policy):
         for k, prof in enumerate(self._traj.profiles[0]):
             _copy_profile(prof, pl[lay.CM_PROF + k * lay.PROF_SIZE : lay.CM_PROF + (k + 1) * lay.PROF_SIZE])
 
-    def step(self, p: Percept, t: float, c: Command) -> None:
-        if c.mode != CARTESIAN:
-            c.mode = CARTESIAN
-        sk.policy_step(self.block, p.skill_input, float(t), c.buffer)
-
-    def done(self, p: Percept, t: float) -> bool:
-        return bool(sk.policy_done(self.block, float(t)))
-
     def at(self, t: float) -> tuple[tuple[float, float], tuple[float, float]]:
         """Path coordinates ((s, φ), (ṡ, φ̇)) at time t from ruckig itself (for checking the kernel)."""
         (s, phi), (ds, dphi), _ = self._traj.at_time(max(0.0, t - self.t_start_s))
@@ -163,7 +155,7 @@ class CartesianMotion(Compiled, ch.Policy):
         return max(0.0, self.duration_s - (t - self.t_start_s))
 
 
-class JointMotion(Compiled, ch.Policy):
+class JointMotion(CompiledPolicy):
     """Synchronised 7-DoF p2p motion of q_d from the measured q to ``q_goal`` (rad).
 
     Compiled like ``CartesianMotion``: ruckig's seven profiles are copied into the block.
@@ -171,6 +163,7 @@ class JointMotion(Compiled, ch.Policy):
 
     OP = lay.OP_JOINT
     SIZE = lay.JM_SIZE
+    MODE = JOINT
 
     def __init__(
         self,
@@ -221,14 +214,6 @@ class JointMotion(Compiled, ch.Policy):
 
     def configure(self, c: Command) -> None:
         c.mode = JOINT
-
-    def step(self, p: Percept, t: float, c: Command) -> None:
-        if c.mode != JOINT:
-            c.mode = JOINT
-        sk.policy_step(self.block, p.skill_input, float(t), c.buffer)
-
-    def done(self, p: Percept, t: float) -> bool:
-        return bool(sk.policy_done(self.block, float(t)))
 
     def at(self, t: float) -> tuple[list[float], list[float]]:
         """(q, dq) at time t from ruckig itself (for checking the kernel)."""

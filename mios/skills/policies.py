@@ -13,12 +13,11 @@ import numpy as np
 
 from mios.control.command import CARTESIAN, Command, GripperRequest
 from mios.core.percept import Percept
-from mios.skills import kernels as sk
 from mios.skills import layout as lay
 from mios.skills import policy as ch
 from mios.skills.motion import CartesianMotion, JointMotion
 from mios.skills.policy import FloatSeq, Policy
-from mios.skills.program import Compiled
+from mios.skills.program import CompiledPolicy
 from mios.skills.wiggle import LissajousTwist, LissajousWrench
 
 __all__ = [
@@ -36,7 +35,7 @@ __all__ = [
 ]
 
 
-class TwistMotion(Compiled, Policy):
+class TwistMotion(CompiledPolicy):
     """Twist generator: moves the pose set-point with the twist ``twist`` (6,) [m/s, rad/s], base frame.
 
     The speed ramps up with ``a_max`` (m/s², applied to the twist's norm) from rest. It integrates
@@ -46,6 +45,7 @@ class TwistMotion(Compiled, Policy):
 
     OP = lay.OP_TWIST
     SIZE = lay.TW_SIZE
+    MODE = CARTESIAN
 
     def __init__(
         self,
@@ -85,14 +85,6 @@ class TwistMotion(Compiled, Policy):
     def freeze(self) -> None:
         """Stop advancing the set-point (it stays where it is)."""
         self._pl[lay.TW_FROZEN] = 1.0
-
-    def step(self, p: Percept, t: float, c: Command) -> None:
-        if c.mode != CARTESIAN:
-            c.mode = CARTESIAN
-        sk.policy_step(self.block, p.skill_input, float(t), c.buffer)
-
-    def done(self, p: Percept, t: float) -> bool:
-        return bool(sk.policy_done(self.block, float(t)))
 
 
 class MoveUntilContact(TwistMotion):
@@ -136,7 +128,7 @@ class MoveUntilContact(TwistMotion):
         return float(f[0]) * u[0] + float(f[1]) * u[1] + float(f[2]) * u[2]
 
 
-class ConstantWrench(Compiled, Policy):
+class ConstantWrench(CompiledPolicy):
     """Adds a constant wrench (6,) [N, Nm] on the environment, base frame.
 
     Feed-forward (F_ff, superposed on the impedance, eq. 2.5 f_ff) by default; with
@@ -168,11 +160,8 @@ class ConstantWrench(Compiled, Policy):
             for i in self.axes:
                 c.force_axes[i] = 1.0
 
-    def step(self, p: Percept, t: float, c: Command) -> None:
-        sk.policy_step(self.block, p.skill_input, float(t), c.buffer)
 
-
-class Stiffness(Compiled, Policy):
+class Stiffness(CompiledPolicy):
     """Sets the Cartesian stiffness K_x (6,) [N/m, Nm/rad] while the primitive is active."""
 
     OP = lay.OP_STIFF
@@ -190,9 +179,6 @@ class Stiffness(Compiled, Policy):
 
     def configure(self, c: Command) -> None:
         c.K_x[...] = self.K_x
-
-    def step(self, p: Percept, t: float, c: Command) -> None:
-        return None
 
 
 class GripperAction(Policy):

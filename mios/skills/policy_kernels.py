@@ -95,10 +95,9 @@ from mios.skills.layout import (
 )
 
 nb: Any = numba
-_JIT = JIT
 
 
-@nb.njit(**_JIT)
+@nb.njit(**JIT)
 def _profile_at(P: np.ndarray, o: int, tau: float) -> tuple[float, float]:
     """Position and velocity of a ruckig 7-phase constant-jerk profile at time tau."""
     t_prev = 0.0
@@ -115,7 +114,7 @@ def _profile_at(P: np.ndarray, o: int, tau: float) -> tuple[float, float]:
     return P[o + 14], P[o + 22]
 
 
-@nb.njit(**_JIT)
+@nb.njit(**JIT)
 def _rodrigues(rx: float, ry: float, rz: float) -> tuple[float, ...]:
     """exp([r]x) as 9 row-major entries (as mios.skills.geometry.matrix_from_rotvec)."""
     angle = math.sqrt(rx * rx + ry * ry + rz * rz)
@@ -131,7 +130,7 @@ def _rodrigues(rx: float, ry: float, rz: float) -> tuple[float, ...]:
     )  # fmt: skip
 
 
-@nb.njit(**_JIT)
+@nb.njit(**JIT)
 def _premultiply_rotation(C: np.ndarray, R: tuple[float, ...], src: np.ndarray, so: int, row: int) -> None:
     """C's rotation block = R · S, S the 3×3 block of ``src`` at ``so`` with row stride ``row``
     (``src`` may be ``C`` itself: S is read completely before C is written)."""
@@ -145,7 +144,7 @@ def _premultiply_rotation(C: np.ndarray, R: tuple[float, ...], src: np.ndarray, 
         C[4 * i + 2] = r0 * s02 + r1 * s12 + r2 * s22
 
 
-@nb.njit(**_JIT)
+@nb.njit(**JIT)
 def cart_step(P: np.ndarray, b: int, t: float, C: np.ndarray) -> None:
     tau = t - P[b + CM_T0S]
     if tau >= P[b + CM_DUR]:
@@ -175,12 +174,12 @@ def cart_step(P: np.ndarray, b: int, t: float, C: np.ndarray) -> None:
                 C[4 * i + j] = P[b + CM_R0 + k] + sn * P[b + CM_A + k] + cs * P[b + CM_B + k]
 
 
-@nb.njit(**_JIT)
+@nb.njit(**JIT)
 def cart_done(P: np.ndarray, b: int, t: float) -> bool:
     return P[b + CM_DONE] != 0.0 or t - P[b + CM_T0S] >= P[b + CM_DUR]
 
 
-@nb.njit(**_JIT)
+@nb.njit(**JIT)
 def twist_step(P: np.ndarray, b: int, T: np.ndarray, F: np.ndarray, t: float, C: np.ndarray) -> None:
     if P[b + TW_MUC] != 0.0:
         if P[b + TW_CONTACT] == 0.0:
@@ -219,13 +218,13 @@ def twist_step(P: np.ndarray, b: int, T: np.ndarray, F: np.ndarray, t: float, C:
         C[C_TW + k] = P[w + k] * scale
 
 
-@nb.njit(**_JIT)
+@nb.njit(**JIT)
 def twist_done(P: np.ndarray, b: int) -> bool:
     reached = P[b + TW_MAXTR] > 0.0 and P[b + TW_TRAVEL] >= P[b + TW_MAXTR]
     return reached or (P[b + TW_MUC] != 0.0 and P[b + TW_CONTACT] != 0.0)
 
 
-@nb.njit(**_JIT)
+@nb.njit(**JIT)
 def axial_step(P: np.ndarray, b: int, T: np.ndarray, t: float, C: np.ndarray) -> None:
     dt = t - P[b + AX_TPREV]
     P[b + AX_TPREV] = t
@@ -243,12 +242,12 @@ def axial_step(P: np.ndarray, b: int, T: np.ndarray, t: float, C: np.ndarray) ->
     C[11] = z + shift * P[u + 2]
 
 
-@nb.njit(**_JIT)
+@nb.njit(**JIT)
 def axial_done(P: np.ndarray, b: int, t: float) -> bool:
     return P[b + AX_REM] <= 0.0 and cart_done(P, b + AX_LAT + 2, t)
 
 
-@nb.njit(**_JIT)
+@nb.njit(**JIT)
 def spiral_radius_angle(P: np.ndarray, b: int, tau: float) -> tuple[float, float]:
     """r(τ) = √(pitch·v·τ/π) out to the radius and back, θ = 2π r / pitch."""
     t_half = P[b + SP_THALF]
@@ -262,7 +261,7 @@ def spiral_radius_angle(P: np.ndarray, b: int, tau: float) -> tuple[float, float
     return r, 2.0 * math.pi * r / pitch
 
 
-@nb.njit(**_JIT)
+@nb.njit(**JIT)
 def spiral_step(P: np.ndarray, b: int, T: np.ndarray, t: float, C: np.ndarray) -> None:
     dt = t - P[b + SP_TPREV]
     P[b + SP_TPREV] = t
@@ -289,7 +288,7 @@ def spiral_step(P: np.ndarray, b: int, T: np.ndarray, t: float, C: np.ndarray) -
     C[11] += P[off + 2]
 
 
-@nb.njit(**_JIT)
+@nb.njit(**JIT)
 def wrench_step(P: np.ndarray, b: int, C: np.ndarray) -> None:
     o = C_FD if P[b + CW_FC] != 0.0 else C_FF
     for i in range(6):
@@ -298,7 +297,7 @@ def wrench_step(P: np.ndarray, b: int, C: np.ndarray) -> None:
             C[o + i] += w
 
 
-@nb.njit(**_JIT)
+@nb.njit(**JIT)
 def lwrench_step(P: np.ndarray, b: int, t: float, C: np.ndarray) -> None:
     tau = t - P[b + LW_T0S]
     o = C_FD if P[b + LW_FLAG] != 0.0 else C_FF
@@ -308,7 +307,7 @@ def lwrench_step(P: np.ndarray, b: int, t: float, C: np.ndarray) -> None:
             C[o + i] += a * math.sin(P[b + LW_W + i] * tau + P[b + LW_PH + i])
 
 
-@nb.njit(**_JIT)
+@nb.njit(**JIT)
 def _ltwist_offset(P: np.ndarray, b: int, tau: float, i: int) -> float:
     """Set-point offset ∫w dτ = a/ω (cos φ − cos(ωτ + φ)) of axis i (0 for inactive axes)."""
     a = P[b + LW_A + i]
@@ -318,7 +317,7 @@ def _ltwist_offset(P: np.ndarray, b: int, tau: float, i: int) -> float:
     return a / w * (math.cos(ph) - math.cos(w * tau + ph))
 
 
-@nb.njit(**_JIT)
+@nb.njit(**JIT)
 def ltwist_step(P: np.ndarray, b: int, t: float, C: np.ndarray) -> None:
     tau = t - P[b + LW_T0S]
     C[3] += _ltwist_offset(P, b, tau, 0)
@@ -333,7 +332,7 @@ def ltwist_step(P: np.ndarray, b: int, t: float, C: np.ndarray) -> None:
             C[C_TW + i] += a * math.sin(P[b + LW_W + i] * tau + P[b + LW_PH + i])
 
 
-@nb.njit(**_JIT)
+@nb.njit(**JIT)
 def joint_step(P: np.ndarray, b: int, t: float, C: np.ndarray) -> None:
     """q_d, dq_d of a synchronised 7-DoF p2p motion (the goal verbatim at the end)."""
     tau = t - P[b + JM_T0S]
@@ -349,7 +348,7 @@ def joint_step(P: np.ndarray, b: int, t: float, C: np.ndarray) -> None:
         C[C_DQD + i] = dq
 
 
-@nb.njit(**_JIT)
+@nb.njit(**JIT)
 def meter_step(P: np.ndarray, b: int, T: np.ndarray, F: np.ndarray) -> None:
     """Adds the EE's travel ⊥ the normal while the force along it is ≥ f_min (nothing written)."""
     n = b + ME_N
@@ -362,7 +361,7 @@ def meter_step(P: np.ndarray, b: int, T: np.ndarray, F: np.ndarray) -> None:
         P[b + ME_LEN] += math.sqrt(t0 * t0 + t1 * t1 + t2 * t2)
 
 
-@nb.njit(**_JIT)
+@nb.njit(**JIT)
 def program_step(P: np.ndarray, i0: int, T: np.ndarray, F: np.ndarray, t: float, C: np.ndarray) -> None:
     """Step every policy block of program ``P`` from index ``i0`` on, in order."""
     i = i0
@@ -391,7 +390,7 @@ def program_step(P: np.ndarray, i0: int, T: np.ndarray, F: np.ndarray, t: float,
         i += int(P[i + 1])
 
 
-@nb.njit(**_JIT)
+@nb.njit(**JIT)
 def program_done(P: np.ndarray, i0: int, t: float) -> bool:
     """True if every policy block of ``P`` from ``i0`` on is done (policies without an end are)."""
     i = i0
@@ -411,7 +410,7 @@ def program_done(P: np.ndarray, i0: int, t: float) -> bool:
     return True
 
 
-@nb.njit(**_JIT)
+@nb.njit(**JIT)
 def primitive_step(PP: np.ndarray, T: np.ndarray, F: np.ndarray, t: float, C: np.ndarray) -> int:
     """A whole manipulation primitive's cycle (Alg. 3) from its program ``PP`` = [flags, held
     pose set-point (16), blocks…]: reset the additive channels, step the policies, check F_d

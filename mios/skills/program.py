@@ -17,9 +17,11 @@ from typing import Any, ClassVar
 
 import numpy as np
 
+from mios.control.command import Command
 from mios.core.percept import Percept, Vec
 from mios.skills import kernels
 from mios.skills import layout as lay
+from mios.skills.policy import Policy
 
 
 class Compiled:
@@ -47,6 +49,22 @@ class Compiled:
     @property
     def in_program(self) -> bool:
         return self._in_program
+
+
+class CompiledPolicy(Compiled, Policy):
+    """A policy whose ``step`` and ``done`` are its block's kernels (``kernels.policy_step`` /
+    ``policy_done``; policies without an end are done). ``MODE``: the controller mode the policy
+    puts C in, or None to leave it."""
+
+    MODE: ClassVar[str | None] = None
+
+    def step(self, p: Percept, t: float, c: Command) -> None:
+        if self.MODE is not None and c.mode != self.MODE:
+            c.mode = self.MODE
+        kernels.policy_step(self.block, p.skill_input, float(t), c.buffer)
+
+    def done(self, p: Percept, t: float) -> bool:
+        return bool(kernels.policy_done(self.block, float(t)))
 
 
 def _pack(items: Sequence[Compiled], out: Vec | None = None) -> Vec:
@@ -113,10 +131,10 @@ class ConditionProgram:
         head, n_err = lay.Q_HEAD, _size(self.errors_compiled)
         self.Q = np.zeros(head + n_err + _size(fused))
         self.Q[lay.Q_SUC] = head + n_err
-        self.E = _pack(self.errors_compiled, self.Q[head : head + n_err])
-        self.S = _pack(fused, self.Q[head + n_err :])
+        _pack(self.errors_compiled, self.Q[head : head + n_err])
+        _pack(fused, self.Q[head + n_err :])
         self.costs = self.Q[lay.Q_COSTS : lay.Q_COSTS + 6]  # CostAccumulator's state
 
     def check(self, p: Percept, t: float) -> int:
         """``kernels.skill_checks`` on this program (see there for the result)."""
-        return int(kernels.skill_checks(self.Q, p.skill_input, 1.0 if p.gripper_grasped else 0.0, float(t)))
+        return int(kernels.skill_checks(self.Q, p.skill_input, float(p.gripper_grasped), float(t)))

@@ -184,7 +184,7 @@ class Skill:
                     if not cond.check(p, t):
                         py_ok = 0
                         break
-            g = 1.0 if p.gripper_grasped else 0.0
+            g = float(p.gripper_grasped)
             r = sk.skill_step(chk.Q, prim.program, p.skill_input, g, float(t), c.buffer, py_ok)
             if r == -1:
                 for pol in prim.side:  # gripper-only policies

@@ -13,6 +13,18 @@ from mios.errors import ValidationError
 from mios.skills.geometry import check_pose
 from mios.skills.parameters import ParamSpec, describe_specs
 
+K_X_MAX = (3000.0, 3000.0, 3000.0, 300.0, 300.0, 300.0)  # N/m, Nm/rad: the stiffness domain's top
+
+
+def stiffness_spec(
+    name: str, default: tuple[float, ...], description: str, learnable: bool = True
+) -> ParamSpec:
+    """A Cartesian stiffness parameter (6,) [x y z rx ry rz] in [0, K_X_MAX] (table 4.6 K)."""
+    return ParamSpec(
+        name, default, 0.0, K_X_MAX, "N/m, Nm/rad", learnable=learnable, size=6, description=description
+    )
+
+
 # Parameters every skill has: the default conditions' limits and the impedance (table 4.6 K).
 COMMON_PARAMETERS: tuple[ParamSpec, ...] = (
     ParamSpec("t_max_s", 10.0, 0.01, 600.0, "s", description="maximum execution time (error t > t_max)"),
@@ -20,14 +32,8 @@ COMMON_PARAMETERS: tuple[ParamSpec, ...] = (
     ParamSpec("m_max_Nm", 15.0, 0.0, 40.0, "Nm", description="maximum external moment ‖m_ext‖"),
     ParamSpec("roi_min_m", (-1.0, -1.0, -0.3), -2.0, 2.0, "m", size=3, description="ROI box, base frame"),
     ParamSpec("roi_max_m", (1.0, 1.0, 1.5), -2.0, 2.0, "m", size=3, description="ROI box, base frame"),
-    ParamSpec(
-        "K_x",
-        (2000.0, 2000.0, 2000.0, 150.0, 150.0, 150.0),
-        0.0,
-        (3000.0, 3000.0, 3000.0, 300.0, 300.0, 300.0),
-        "N/m, Nm/rad",
-        size=6,
-        description="Cartesian stiffness [x y z rx ry rz]",
+    stiffness_spec(
+        "K_x", (2000.0, 2000.0, 2000.0, 150.0, 150.0, 150.0), "Cartesian stiffness [x y z rx ry rz]", False
     ),
 )
 

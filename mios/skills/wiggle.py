@@ -14,11 +14,10 @@ import math
 
 from mios.control.command import Command
 from mios.core.percept import Percept
-from mios.skills import kernels as sk
 from mios.skills import layout as lay
 from mios.skills import policy as ch
 from mios.skills.policy import FloatSeq
-from mios.skills.program import Compiled
+from mios.skills.program import CompiledPolicy
 
 TWO_PI = 2.0 * math.pi
 
@@ -30,7 +29,7 @@ def _six(values: FloatSeq | float, what: str, nonneg: bool) -> tuple[float, ...]
     return vals
 
 
-class _Wiggle(Compiled, ch.Policy):
+class _Wiggle(CompiledPolicy):
     SIZE = lay.LW_SIZE
 
     def __init__(
@@ -61,17 +60,6 @@ class _Wiggle(Compiled, ch.Policy):
     def initialize(self, p: Percept, t: float) -> None:
         super().initialize(p, t)
         self._pl[lay.LW_T0S] = t
-
-    def step(self, p: Percept, t: float, c: Command) -> None:
-        sk.policy_step(self.block, p.skill_input, float(t), c.buffer)
-
-    def signal(self, i: int, t: float) -> float:
-        """w_i(t) for axis i (the wiggle itself, for analysis and tests)."""
-        a, f, ph = self.amplitude[i], self.frequency_Hz[i], self.phase_rad[i]
-        return a * math.sin(TWO_PI * f * (t - self.t_start_s) + ph)
-
-    def done(self, p: Percept, t: float) -> bool:
-        return True  # a wiggle has no end of its own
 
 
 class LissajousWrench(_Wiggle):
@@ -116,15 +104,4 @@ class LissajousTwist(_Wiggle):
             if w <= 0.0:
                 raise ValueError(f"axis {ch.AXIS_NAMES[i]}: a twist wiggle needs a frequency > 0")
         self.claims = {ch.POSE_OFFSET: tuple(i for i, *_ in self.active)}
-        self._off = [0.0] * 6  # pose offset ∫w dt, (6,) [m, rad]
         self._pl[lay.LW_FLAG] = 1.0 if any(i >= 3 for i, *_ in self.active) else 0.0
-
-    def offset(self, t: float) -> list[float]:
-        """The set-point offset ∫_0^t w dτ per axis (m, rad) at time t."""
-        tau = t - self.t_start_s
-        off = self._off
-        for k in range(6):
-            off[k] = 0.0
-        for i, a, w, ph in self.active:
-            off[i] = a / w * (math.cos(ph) - math.cos(w * tau + ph))
-        return off

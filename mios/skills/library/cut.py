@@ -21,10 +21,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from mios.control.command import Command
 from mios.core.percept import Percept
 from mios.errors import ValidationError
-from mios.skills import kernels as sk
 from mios.skills import layout as lay
 from mios.skills.conditions import Condition, Grasped, ObjectLost, PoseReached, Predicate
 from mios.skills.library.common import motion_specs
@@ -33,9 +31,9 @@ from mios.skills.parameters import ParamSpec, merge_specs
 from mios.skills.policies import CartesianMotion, ConstantWrench, MoveUntilContact, Stiffness
 from mios.skills.policy import Policy
 from mios.skills.primitive import ManipulationGraph, Primitive
-from mios.skills.program import Compiled
+from mios.skills.program import CompiledPolicy
 from mios.skills.skill import Skill
-from mios.skills.spec import COMMON_PARAMETERS, SkillSpec
+from mios.skills.spec import COMMON_PARAMETERS, SkillSpec, stiffness_spec
 
 CUT_SPECS = (
     ParamSpec("v_contact_mps", 0.02, 0.001, 0.2, "m/s", learnable=True, description="speed toward Surface"),
@@ -51,15 +49,10 @@ CUT_SPECS = (
         description="speed of the cut",
     ),
     ParamSpec("f_cut_N", 6.0, 0.5, 30.0, "N", learnable=True, description="constant cutting force"),
-    ParamSpec(
+    stiffness_spec(
         "K_cut",
         (2000.0, 2000.0, 2000.0, 150.0, 150.0, 150.0),
-        0.0,
-        (3000.0, 3000.0, 3000.0, 300.0, 300.0, 300.0),
-        "N/m, Nm/rad",
-        learnable=True,
-        size=6,
-        description="stiffness while cutting (the normal axis is force controlled)",
+        "stiffness while cutting (the normal axis is force controlled)",
     ),
     ParamSpec("f_lost_N", 1.0, 0.0, 20.0, "N", description="below this normal force contact is lost"),
     ParamSpec("t_lost_s", 0.1, 0.0, 2.0, "s", description="... for longer than this"),
@@ -68,7 +61,7 @@ CUT_SPECS = (
 )
 
 
-class ContactPathMeter(Compiled, Policy):
+class ContactPathMeter(CompiledPolicy):
     """Measures the end effector's travel across the surface (⊥ ``normal``) while the normal force
     (the robot pushing along ``normal``, base frame) is at least ``f_min_N``. Writes no command.
     Compiled: ``kernels.meter_step``."""
@@ -92,9 +85,6 @@ class ContactPathMeter(Compiled, Policy):
     def initialize(self, p: Percept, t: float) -> None:
         super().initialize(p, t)
         self._pl[lay.ME_PREV : lay.ME_PREV + 3] = p.O_T_EE[:3, 3]
-
-    def step(self, p: Percept, t: float, c: Command) -> None:
-        sk.policy_step(self.block, p.skill_input, float(t), c.buffer)
 
 
 class Cut(Skill):

@@ -26,7 +26,7 @@ from mios.skills.parameters import ParamSpec, merge_specs
 from mios.skills.policies import CartesianMotion, LissajousWrench, Stiffness
 from mios.skills.primitive import ManipulationGraph, Primitive
 from mios.skills.skill import Skill
-from mios.skills.spec import COMMON_PARAMETERS, SkillSpec
+from mios.skills.spec import COMMON_PARAMETERS, SkillSpec, stiffness_spec
 
 EXTRACTION_SPECS = (
     ParamSpec("f_max_N", 40.0, 0.0, 150.0, "N", description="maximum external force ‖f_ext‖"),
@@ -51,15 +51,10 @@ EXTRACTION_SPECS = (
         description="max acceleration while pulling out",
     ),
     *wiggle_specs(0.5),
-    ParamSpec(
+    stiffness_spec(
         "K_extract",
         (500.0, 500.0, 2000.0, 150.0, 150.0, 150.0),
-        0.0,
-        (3000.0, 3000.0, 3000.0, 300.0, 300.0, 300.0),
-        "N/m, Nm/rad",
-        learnable=True,
-        size=6,
-        description="stiffness while pulling out (base frame axes)",
+        "stiffness while pulling out (base frame axes)",
     ),
     ParamSpec("tol_m", 0.003, 1e-4, 0.05, "m", description="position tolerance at Approach"),
     ParamSpec("tol_rad", 0.05, 1e-3, 0.5, "rad", description="orientation tolerance at Approach"),

@@ -31,7 +31,6 @@ import math
 
 import numpy as np
 
-from mios.control.command import Command
 from mios.core.percept import Percept, Vec
 from mios.errors import ValidationError
 from mios.skills import kernels as sk
@@ -43,9 +42,9 @@ from mios.skills.library.common import motion_specs, wiggle_specs
 from mios.skills.parameters import ParamSpec, merge_specs
 from mios.skills.policies import CartesianMotion, ConstantWrench, LissajousWrench, MoveUntilContact, Stiffness
 from mios.skills.primitive import ManipulationGraph, Primitive
-from mios.skills.program import Compiled
+from mios.skills.program import CompiledPolicy
 from mios.skills.skill import Skill
-from mios.skills.spec import COMMON_PARAMETERS, SkillSpec
+from mios.skills.spec import COMMON_PARAMETERS, SkillSpec, stiffness_spec
 
 INSERTION_SPECS = (
     ParamSpec("f_max_N", 40.0, 0.0, 150.0, "N", description="maximum external force ‖f_ext‖"),
@@ -88,15 +87,10 @@ INSERTION_SPECS = (
         size=6,
         description="correction ΔX of the Container goal (Container frame)",
     ),
-    ParamSpec(
+    stiffness_spec(
         "K_insert",
         (2000.0, 2000.0, 500.0, 150.0, 150.0, 150.0),
-        0.0,
-        (3000.0, 3000.0, 3000.0, 300.0, 300.0, 300.0),
-        "N/m, Nm/rad",
-        learnable=True,
-        size=6,
-        description="stiffness while inserting (base frame axes)",
+        "stiffness while inserting (base frame axes)",
     ),
     ParamSpec("tol_lateral_m", 0.005, 1e-4, 0.02, "m", description="lateral success tolerance"),
     ParamSpec("tol_depth_m", 0.001, 1e-4, 0.02, "m", description="depth success tolerance"),
@@ -110,7 +104,7 @@ def _dot(T: Vec, u: tuple[float, float, float]) -> float:
     return x * u[0] + y * u[1] + z * u[2]
 
 
-class AxialFollow(Compiled, ch.Policy):
+class AxialFollow(CompiledPolicy):
     """Set-point along ``axis`` (unit, base frame) ``lead_m`` ahead of the EE, never past ``goal``.
 
     The axial set-point only advances (at most ``v_axial_mps``); its lateral position and
@@ -161,14 +155,8 @@ class AxialFollow(Compiled, ch.Policy):
         self._pl[lay.AX_REM] = max(0.0, r - self.lead_m)
         self._pl[lay.AX_TPREV] = t
 
-    def step(self, p: Percept, t: float, c: Command) -> None:
-        sk.policy_step(self.block, p.skill_input, float(t), c.buffer)
 
-    def done(self, p: Percept, t: float) -> bool:
-        return bool(sk.policy_done(self.block, float(t)))
-
-
-class SpiralSearch(Compiled, ch.Policy):
+class SpiralSearch(CompiledPolicy):
     """Archimedean spiral offset on the set-point in the plane ⊥ ``axis`` until the peg drops.
 
     r(τ) = √(pitch·v·τ/π), θ = 2π r / pitch (path speed ≈ v), out to ``radius_m`` and back again.
@@ -221,9 +209,6 @@ class SpiralSearch(Compiled, ch.Policy):
         """(r, θ) of the spiral at τ s after the start."""
         r, th = sk.spiral_radius_angle(self._pl, 0, float(tau))
         return float(r), float(th)
-
-    def step(self, p: Percept, t: float, c: Command) -> None:
-        sk.policy_step(self.block, p.skill_input, float(t), c.buffer)
 
 
 class Insertion(Skill):

@@ -28,7 +28,7 @@ from mios.skills.parameters import ParamSpec, merge_specs
 from mios.skills.policies import CartesianMotion, GripperAction, MoveUntilContact, Stiffness
 from mios.skills.primitive import ManipulationGraph, Primitive
 from mios.skills.skill import Skill
-from mios.skills.spec import COMMON_PARAMETERS, SkillSpec
+from mios.skills.spec import COMMON_PARAMETERS, SkillSpec, stiffness_spec
 
 PLACE_SPECS = (
     ParamSpec("approach_height_m", 0.05, 0.005, 0.2, "m", description="approach this far above Goal"),
@@ -39,15 +39,10 @@ PLACE_SPECS = (
     ParamSpec("travel_beyond_m", 0.003, 0.0, 0.05, "m", description="descend at most this far past Goal"),
     ParamSpec("release_opening_m", 0.02, 0.002, 0.08, "m", description="open this much wider than held"),
     ParamSpec("release_speed_mps", 0.1, 0.001, 0.1, "m/s", learnable=True, description="finger speed"),
-    ParamSpec(
+    stiffness_spec(
         "K_place",
         (500.0, 500.0, 2000.0, 150.0, 150.0, 150.0),
-        0.0,
-        (3000.0, 3000.0, 3000.0, 300.0, 300.0, 300.0),
-        "N/m, Nm/rad",
-        learnable=True,
-        size=6,
-        description="stiffness while descending (soft across: a chamfer guides the object in)",
+        "stiffness while descending (soft across: a chamfer guides the object in)",
     ),
     ParamSpec("tol_lateral_m", 0.003, 1e-4, 0.02, "m", description="U(Goal) across"),
     ParamSpec("tol_height_m", 0.004, 1e-4, 0.05, "m", description="U(Goal) along base z"),

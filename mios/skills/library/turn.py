@@ -24,7 +24,7 @@ from mios.skills.parameters import ParamSpec, merge_specs
 from mios.skills.policies import CartesianMotion, Stiffness
 from mios.skills.primitive import ManipulationGraph, Primitive
 from mios.skills.skill import Skill
-from mios.skills.spec import COMMON_PARAMETERS, SkillSpec
+from mios.skills.spec import COMMON_PARAMETERS, SkillSpec, stiffness_spec
 
 TURN_SPECS = (
     ParamSpec("angle", math.pi / 2, -math.pi, math.pi, "rad", description="turn about the tool z axis"),
@@ -35,15 +35,8 @@ TURN_SPECS = (
         "ddX_turn", 5.0, 0.1, 25.0, "rad/s²", learnable=True, description="max rotational acceleration"
     ),
     ParamSpec("dddX_turn", 50.0, 1.0, 500.0, "rad/s³", description="max rotational jerk"),
-    ParamSpec(
-        "K_turn",
-        (600.0, 600.0, 1500.0, 150.0, 150.0, 150.0),
-        0.0,
-        (3000.0, 3000.0, 3000.0, 300.0, 300.0, 300.0),
-        "N/m, Nm/rad",
-        learnable=True,
-        size=6,
-        description="stiffness while turning (base frame axes)",
+    stiffness_spec(
+        "K_turn", (600.0, 600.0, 1500.0, 150.0, 150.0, 150.0), "stiffness while turning (base frame axes)"
     ),
     ParamSpec("tol_rad", 0.05, 0.001, 0.5, "rad", description="accepted error of the measured turn"),
     ParamSpec("m_turn_max_Nm", 4.0, 0.1, 15.0, "Nm", description="moment about the tool axis: blocked"),
