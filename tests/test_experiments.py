@@ -36,7 +36,7 @@ def run(script: str, out: Path, *args: str, timeout: float = 1500.0) -> tuple[in
         timeout=timeout,
         check=False,
     )
-    assert proc.returncode in (0, 3), (
+    assert proc.returncode in (0, 3, 4), (
         f"{script} exited {proc.returncode}:\n{proc.stdout[-3000:]}\n{proc.stderr[-3000:]}"
     )
     doc = json.loads((out / f"{script}.json").read_text())
@@ -48,6 +48,8 @@ def run(script: str, out: Path, *args: str, timeout: float = 1500.0) -> tuple[in
             assert m["cell"] in proc.stdout and m["why"]
     else:
         assert doc["missing"] == []
+    p = doc["progress"]
+    assert p["complete"] == (proc.returncode != 4) == (p["cells_done"] == p["cells_total"])
     assert doc["mode"] == "quick" and doc["wall_s"] > 0
     return proc.returncode, proc.stdout, doc
 
@@ -96,12 +98,38 @@ def test_tables_4_3_4_4_quick_and_a_cell_reproduces(tmp_path: Path) -> None:
     a, b = doc["cells"]["cmaes/0"], doc2["cells"]["cmaes/0"]
     assert a["seed"] == b["seed"]
     # every trial reproduces: a fast-mode reset settles the scene and an idle daemon coasts (no
-    # physics step) until the trial starts, so wall time between reset and start changes nothing;
-    # what remains is the float rounding of absolute robot times (~1e-6 in a cost, far below the
-    # 1 ms of a control period that could re-rank CMA-ES's samples)
+    # physics step) until the trial starts, so wall time between reset and start changes nothing
+    # (measured on the key: pauses of 0, 2 and 5 s between reset and start give the same trial to
+    # 1e-12 s, and so does a history of other trials before it). Through the learning engine on
+    # the loaded machine the same cell's trials still differ by a few control periods now and then
+    # (the first trial of cmaes/0 here: 2.075, 2.077 and 2.081 s in three runs, the successes
+    # equal): the daemon's fast mode is not bit-for-bit under load; the README says so.
+    # Successes must agree, costs to 20 ms.
     assert len(a["costs"]) == len(b["costs"]) > 1
-    assert a["successes"] == b["successes"]
-    assert all(abs(x - y) <= 1e-4 for x, y in zip(a["costs"], b["costs"], strict=True)), (
+    assert_same_cell(a, b)
+
+    # stopped after one cell (a session ending), then resumed: the cells and the table are the
+    # uninterrupted run's, and the partial result in between says it is partial
+    part = tmp_path / "part"
+    code, out, mid = run("table_4_3_4_4", part, *args, "--max-cells", "1")
+    assert code == 4 and "--resume" in out
+    assert mid["progress"]["cells_done"] == 1 and mid["progress"]["cells_total"] == len(doc["cells"])
+    assert list(mid["table"]) == ["psp"] and mid["table"]["psp"]["runs"] == 1
+    assert Path(part / "table_4_3_4_4.cells.jsonl").exists()
+    code, _, end = run("table_4_3_4_4", part, *args, "--resume")
+    assert code == (3 if doc["missing"] else 0) and end["progress"]["complete"]
+    assert list(end["cells"]) == list(doc["cells"])
+    for name in doc["cells"]:
+        assert_same_cell(doc["cells"][name], end["cells"][name])
+    assert [s["cells_run"] for s in end["sessions"]] == [1, len(doc["cells"]) - 1]
+    assert end["table"].keys() == doc["table"].keys()
+    for alg, row in doc["table"].items():
+        assert end["table"][alg]["episode_success_pct"] == row["episode_success_pct"]
+
+
+def assert_same_cell(a: dict[str, Any], b: dict[str, Any]) -> None:
+    assert a["seed"] == b["seed"] and a["successes"] == b["successes"]
+    assert all(abs(x - y) <= 0.02 for x, y in zip(a["costs"], b["costs"], strict=True)), (
         a["costs"],
         b["costs"],
     )

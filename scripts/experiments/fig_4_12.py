@@ -31,7 +31,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from harness import Harness, cell_seed, common_parser, finite, insertion_problem
+from harness import Harness, cell_seed, common_parser, finite, insertion_problem, partial_note
 
 from mios.body.scenes import SCENES
 from services.learning.metrics import (
@@ -102,32 +102,47 @@ def main() -> int:
                 problem = insertion_problem(
                     f"f412_{task}", overrides(task), t_max, trials, taxonomy=f"insertion/{family(task)}"
                 )
-                store = h.store(f"raw-{task}-{rep}")
-                try:
-                    summary, tr = h.learn(problem, scene, seed, "cmaes", trials, pop, store=store)
-                    recs = [r for r in store.find("knowledge") if r.get("experiment") == summary["key"]]
-                finally:
-                    store.close()
-                records[(task, rep)] = recs[0] if recs else None
-                raw[(task, rep)] = [float(t["cost"]) for t in tr]
-                cells[cell] = {
-                    "seed": seed,
-                    "scene": scene,
-                    "stand_in": stand_in,
-                    "costs": raw[(task, rep)],
-                    "successes": [bool(t["success"]) for t in tr],
-                    "best_cost": finite(summary["best_cost"]),
-                }
-                print(f"{cell}: best {summary['best_cost']} ok {summary['successes']}/{len(tr)}", flush=True)
+
+                def learn_raw(
+                    cell: str = cell,
+                    seed: int = seed,
+                    problem: Any = problem,
+                    scene: str = scene,
+                    stand_in: bool = stand_in,
+                    tag: str = f"raw-{task}-{rep}",
+                ) -> dict[str, Any]:
+                    store = h.store(tag)
+                    try:
+                        summary, tr = h.learn(problem, scene, seed, "cmaes", trials, pop, store=store)
+                        recs = [r for r in store.find("knowledge") if r.get("experiment") == summary["key"]]
+                    finally:
+                        store.close()
+                    print(
+                        f"{cell}: best {summary['best_cost']} ok {summary['successes']}/{len(tr)}", flush=True
+                    )
+                    return {
+                        "seed": seed,
+                        "scene": scene,
+                        "stand_in": stand_in,
+                        "costs": [float(t["cost"]) for t in tr],
+                        "successes": [bool(t["success"]) for t in tr],
+                        "best_cost": finite(summary["best_cost"]),
+                        # the knowledge record the transfer runs start from (checkpointed with the cell)
+                        "knowledge": recs[0] if recs else None,
+                    }
+
+                data = h.cell(cell, learn_raw, needed=True)  # every transfer run needs its source's
+                if data is None:
+                    continue
+                records[(task, rep)] = data["knowledge"]
+                raw[(task, rep)] = data["costs"]
+                cells[cell] = {k: v for k, v in data.items() if k != "knowledge"}
         transfer: dict[tuple[str, str, int], list[float]] = {}
         for target in order:
             scene, stand_in = h.scene_for(family(target))
             for source in order:
                 for rep in range(reps):
                     cell = f"{target}<-{source}/{rep}"
-                    if not h.wants(cell):
-                        continue
-                    rec = records[(source, rep)]
                     seed = cell_seed(h.seed, "fig_4_12", target, rep)
                     problem = insertion_problem(
                         f"f412_{target}",
@@ -136,33 +151,51 @@ def main() -> int:
                         trials,
                         taxonomy=f"insertion/{family(target)}",
                     )
-                    store = h.store(f"tr-{target}-{source}-{rep}")
-                    try:
-                        if rec is not None:
-                            store.put("knowledge", rec["experiment"], rec)
-                        summary, tr = h.learn(
-                            problem,
-                            scene,
-                            seed,
-                            "cmaes",
-                            trials,
-                            pop,
-                            prior="auto",
-                            store=store,
-                            experiment=f"f412_{target}_from_{source}",
-                        )
-                    finally:
-                        store.close()
-                    transfer[(target, source, rep)] = [float(t["cost"]) for t in tr]
-                    cells[cell] = {
-                        "seed": seed,
-                        "scene": scene,
-                        "stand_in": stand_in,
-                        "prior": summary.get("prior"),
-                        "costs": transfer[(target, source, rep)],
-                        "best_cost": finite(summary["best_cost"]),
-                    }
-                    print(f"{cell}: prior {summary.get('prior')} best {summary['best_cost']}", flush=True)
+
+                    def learn_transfer(
+                        cell: str = cell,
+                        seed: int = seed,
+                        problem: Any = problem,
+                        scene: str = scene,
+                        stand_in: bool = stand_in,
+                        key: tuple[str, int] = (source, rep),
+                        tag: str = f"tr-{target}-{source}-{rep}",
+                        experiment: str = f"f412_{target}_from_{source}",
+                    ) -> dict[str, Any]:
+                        rec = records[key]
+                        store = h.store(tag)
+                        try:
+                            if rec is not None:
+                                store.put("knowledge", rec["experiment"], rec)
+                            summary, tr = h.learn(
+                                problem,
+                                scene,
+                                seed,
+                                "cmaes",
+                                trials,
+                                pop,
+                                prior="auto",
+                                store=store,
+                                experiment=experiment,
+                            )
+                        finally:
+                            store.close()
+                        print(f"{cell}: prior {summary.get('prior')} best {summary['best_cost']}", flush=True)
+                        return {
+                            "seed": seed,
+                            "scene": scene,
+                            "stand_in": stand_in,
+                            "prior": summary.get("prior"),
+                            "costs": [float(t["cost"]) for t in tr],
+                            "best_cost": finite(summary["best_cost"]),
+                        }
+
+                    # a transfer run needs its source's raw run (done in this or an earlier session)
+                    data = h.cell(cell, learn_transfer, ready=(source, rep) in records)
+                    if data is None:
+                        continue
+                    transfer[(target, source, rep)] = data["costs"]
+                    cells[cell] = data
         matrix = metrics(order, reps, raw, transfer)
         doc = {
             "thesis": "Fig. 4.12: mean ET, speedup and LER per level; hypothesis (Sec. 2.4.3) and "
@@ -257,7 +290,7 @@ def plot(doc: dict[str, Any], path: Path) -> None:
         vals = [doc["levels"][str(lv)][key] for lv in (0, 1, 2)]
         bx.bar(["L0", "L1", "L2"], [0 if v is None else v for v in vals], color="tab:blue")
         bx.set_title(f"mean {key} per level", fontsize=8)
-    fig.suptitle(f"Fig. 4.12 in simulation ({doc['mode']} mode)")
+    fig.suptitle(f"Fig. 4.12 in simulation ({doc['mode']} mode){partial_note(doc)}")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)

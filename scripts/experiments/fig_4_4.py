@@ -22,7 +22,15 @@ from typing import Any
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from harness import Harness, cell_seed, common_parser, curve_band, finite, insertion_problem
+from harness import (
+    Harness,
+    cell_seed,
+    common_parser,
+    curve_band,
+    finite,
+    partial_note,
+    task_problem,
+)
 
 TASKS = ("puzzle", "key", "cylinder")
 ALGORITHMS = ("lhs", "bo", "pso", "cmaes")
@@ -54,43 +62,64 @@ def main() -> int:
     settings = QUICK if args.quick else FULL
     cells: dict[str, Any] = {}
     with Harness("fig_4_4", args) as h:
+        runs_done: dict[str, dict[str, Any]] = {}
         for task in tasks:
             scene, stand_in = h.scene_for(task)
-            for alg in algorithms:
+            algs = [a for a in algorithms if h.available(f"{task}/{a}", scene, a)]
+            # run-major within a task (one fleet per task): a stopped run has every algorithm's first runs
+            for run in range(runs):
+                for alg in algs:
+                    n_trials, pop, opts = settings.get(alg, settings["cmaes"])
+                    cell = f"{task}/{alg}/{run}"
+                    seed = cell_seed(h.seed, "fig_4_4", cell)
+                    problem, _ = task_problem(
+                        f"fig44_{task}", scene, t_max, n_trials, taxonomy=f"insertion/{task}"
+                    )
+
+                    def learn(
+                        problem: Any = problem,
+                        seed: int = seed,
+                        alg: str = alg,
+                        cell: str = cell,
+                        n_trials: int = n_trials,
+                        pop: int | None = pop,
+                        opts: dict[str, Any] = opts,
+                        scene: str = scene,
+                        stand_in: bool = stand_in,
+                    ) -> dict[str, Any]:
+                        summary, trials = h.learn(problem, scene, seed, alg, n_trials, pop, opts)
+                        print(
+                            f"{cell}: best {summary['best_cost']} ok {summary['successes']}/{len(trials)} "
+                            f"first {summary['first_success']} ({summary['wall_s']:.0f} s)",
+                            flush=True,
+                        )
+                        return {
+                            "seed": seed,
+                            "scene": scene,
+                            "stand_in": stand_in,
+                            "costs": [float(t["cost"]) for t in trials],
+                            "successes": [bool(t["success"]) for t in trials],
+                            "best_cost": finite(summary["best_cost"]),
+                            "first_success": summary["first_success"],
+                            "wall_s": summary["wall_s"],
+                        }
+
+                    data = h.cell(cell, learn)
+                    if data is not None:
+                        runs_done[cell] = data
+            for alg in algs:
                 n_trials, pop, opts = settings.get(alg, settings["cmaes"])
-                if not h.available(f"{task}/{alg}", scene, alg):
-                    continue
                 curves = []
                 for run in range(runs):
-                    cell = f"{task}/{alg}/{run}"
-                    if not h.wants(cell):
-                        continue
-                    seed = cell_seed(h.seed, "fig_4_4", cell)
-                    problem = insertion_problem(
-                        f"fig44_{task}", {}, t_max, n_trials, taxonomy=f"insertion/{task}"
-                    )
-                    summary, trials = h.learn(problem, scene, seed, alg, n_trials, pop, opts)
-                    costs = [float(t["cost"]) for t in trials]
-                    curves.append(costs)
-                    cells[cell] = {
-                        "seed": seed,
-                        "scene": scene,
-                        "stand_in": stand_in,
-                        "costs": costs,
-                        "successes": [bool(t["success"]) for t in trials],
-                        "best_cost": finite(summary["best_cost"]),
-                        "first_success": summary["first_success"],
-                        "wall_s": summary["wall_s"],
-                    }
-                    print(
-                        f"{cell}: best {summary['best_cost']} ok {summary['successes']}/{len(trials)} "
-                        f"first {summary['first_success']} ({summary['wall_s']:.0f} s)",
-                        flush=True,
-                    )
+                    data = runs_done.get(f"{task}/{alg}/{run}")
+                    if data is not None:
+                        cells[f"{task}/{alg}/{run}"] = data
+                        curves.append(data["costs"])
                 if curves:
                     band = curve_band(curves, 0.9)
                     cells[f"{task}/{alg}"] = {
                         "runs": len(curves),
+                        "runs_planned": runs,
                         "trials": n_trials,
                         "population": pop,
                         "options": opts,
@@ -107,6 +136,7 @@ def main() -> int:
                 "runs": runs,
                 "tasks": tasks,
                 "algorithms": algorithms,
+                "problems": {t: task_problem("f", h.scene_for(t)[0], t_max, 1)[1] for t in tasks},
                 "per_algorithm": {
                     a: {"trials": s[0], "population": s[1], "options": s[2]} for a, s in settings.items()
                 },
@@ -134,11 +164,20 @@ def plot(doc: dict[str, Any], path: Path, tasks: list[str], algorithms: list[str
             ax = axes[i][j]
             c = doc["cells"].get(f"{task}/{alg}")
             if c is None:
-                ax.text(0.5, 0.5, "missing", ha="center", va="center", transform=ax.transAxes)
+                ax.text(0.5, 0.5, "not run", ha="center", va="center", transform=ax.transAxes)
             else:
                 x = range(1, len(c["mean"]) + 1)
                 ax.fill_between(x, c["lo"], c["hi"], color="tab:blue", alpha=0.25, lw=0)
                 ax.plot(x, c["mean"], color="tab:blue")
+                if c["runs"] < c["runs_planned"]:
+                    ax.text(
+                        0.02,
+                        0.05,
+                        f"{c['runs']}/{c['runs_planned']} runs",
+                        fontsize=7,
+                        color="tab:red",
+                        transform=ax.transAxes,
+                    )
                 if c["stand_in"]:
                     ax.text(
                         0.98,
@@ -155,7 +194,7 @@ def plot(doc: dict[str, Any], path: Path, tasks: list[str], algorithms: list[str
                 ax.set_ylabel(f"{task}\ncost (s)")
             if i == len(tasks) - 1:
                 ax.set_xlabel("trial")
-    fig.suptitle(f"Fig. 4.4 in simulation ({doc['mode']} mode): mean best cost, 90 % band")
+    fig.suptitle(f"Fig. 4.4 in simulation ({doc['mode']} mode): mean best cost, 90 % band{partial_note(doc)}")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)

@@ -16,17 +16,35 @@ optimiser's samples). With several agents the order of results depends on timing
 Missing pieces: a cell whose scene is not registered (``mios.body.scenes.SCENES``) or whose
 algorithm is not in ``OPTIMIZER_NAMES`` is not run and not faked: it is listed under
 ``missing`` in the result file and the script exits with code 3 (``EXIT_MISSING``) after saying
-which. ``--scene FAMILY=SCENE`` runs a family on another scene (a stand-in, e.g.
-``cylinder=insertion`` before the thesis-grade scene exists); such cells are marked
-``stand_in`` in the results and the plots.
+which.
+
+Resuming (sessions shorter than a full run): every finished cell is checkpointed at once in
+``<out>/<name>.cells.jsonl`` (rewritten atomically: temp file, fsync, rename), with its wall time,
+the load average before and after and the UTC time. ``--resume`` reuses the cells found there
+(the checkpoint's settings must equal this run's, else it refuses saying which differ) and runs
+only the others, so after N sessions the cells, and everything aggregated from them, are what one
+uninterrupted run gives. Without ``--resume`` an existing checkpoint is refused (``--fresh``
+discards it). A run stops between cells on SIGTERM/SIGINT (a second one aborts the running cell,
+which is not recorded), after ``--max-cells K`` new cells, or when the next cell would not end
+before ``--until HH:MM`` (UTC; estimated from this session's cells); it then writes the result
+file over the cells done, labelled ``progress.complete = false`` with cells done / total and the
+pending cells, and exits 4 (``EXIT_PARTIAL``). ``--report`` runs nothing and writes the result
+file from the checkpoint as it stands (while a run goes on), leaving the checkpoint untouched.
+
+``--scene FAMILY=SCENE`` runs a family on another scene (a stand-in, e.g. ``cylinder=insertion``
+before the thesis-grade scene exists); such cells are marked ``stand_in`` in the results and
+the plots.
 
 Public API
 ----------
-``common_parser(description)``: ``--quick --seed --agents --out --only --scene``.
+``common_parser(description)``: ``--quick --seed --agents --out --only --scene --resume --fresh
+--max-cells --until``. ``Harness.cell(name, run, ready=True) -> data | None``: one checkpointed
+cell (``None``: not wanted, not ready or not run in this session).
 ``Harness(name, args)``: ``.quick``, ``.fleet(scene) -> urls`` (one fleet at a time, restarted
 only when the scene changes), ``.learn(...)``, ``.run_skill(...)``, ``.scene_for(family)``,
 ``.missing(cell, why)``, ``.wants(cell)``, ``.finish(doc, plot) -> exit code``; context manager.
-``insertion_problem(...)``, ``curve_band(cost_runs)``, ``cell_seed(base, *parts)``.
+``task_problem(...)`` (the project's problem file for a scene), ``insertion_problem(...)``,
+``curve_band(cost_runs)``, ``cell_seed(base, *parts)``.
 """
 
 from __future__ import annotations
@@ -37,9 +55,11 @@ import math
 import os
 import platform
 import shlex
+import signal
 import sys
 import tempfile
 import time
+import tomllib
 import zlib
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from pathlib import Path
@@ -62,7 +82,9 @@ from services.learning.problem import LearningProblem, cost_from_result, parse_p
 from services.learning.space import ParameterSpace  # noqa: E402
 from services.learning.store import ExperimentStore, open_store  # noqa: E402
 
-EXIT_OK, EXIT_MISSING = 0, 3
+EXIT_OK, EXIT_MISSING, EXIT_PARTIAL = 0, 3, 4
+# options that say how (not what) to run: not part of a checkpoint's identity
+_RUN_CONTROL = ("out", "only", "resume", "fresh", "max_cells", "until", "report")
 RESULTS = ROOT / "results"
 
 # The insertion skill's learned parameters (config/problems/insertion.toml, thesis table 4.6 domains
@@ -97,7 +119,72 @@ def common_parser(description: str) -> argparse.ArgumentParser:
         metavar="FAMILY=SCENE",
         help="run a task family on another scene (a stand-in, marked as such in the results)",
     )
+    ap.add_argument("--resume", action="store_true", help="reuse the cells in <out>/<name>.cells.jsonl")
+    ap.add_argument("--fresh", action="store_true", help="discard an existing checkpoint and start over")
+    ap.add_argument("--max-cells", type=int, help="stop after this many newly run cells (partial result)")
+    ap.add_argument("--until", help="HH:MM (UTC): start no cell that would not end by then (partial result)")
+    ap.add_argument(
+        "--report",
+        action="store_true",
+        help="run nothing: write <name>.json/.png from the checkpoint's cells (e.g. while a run goes on)",
+    )
     return ap
+
+
+def _until(text: str | None) -> float | None:
+    """--until HH:MM (UTC, today; tomorrow if already past) as a time.time() instant."""
+    if not text:
+        return None
+    hh, sep, mm = text.partition(":")
+    if not sep or not hh.isdigit() or not mm.isdigit() or int(hh) > 23 or int(mm) > 59:
+        raise SystemExit(f"--until wants HH:MM (UTC), got {text!r}")
+    now = time.time()
+    day = now - now % 86400.0
+    t = day + int(hh) * 3600 + int(mm) * 60
+    return t if t > now else t + 86400.0
+
+
+def _load() -> float | None:
+    try:
+        return round(os.getloadavg()[0], 2)
+    except OSError:
+        return None
+
+
+PROBLEMS = ROOT / "config" / "problems"
+# the project's learning problem for each insertion scene (scene overrides such as clearance and
+# grasp force, the learned domain, the success-depth tolerance pinned where the skill's default
+# would stop part-way): the experiments learn the same problems as `mios-learn` does
+SCENE_PROBLEM = {
+    "key": "key.toml",
+    "puzzle": "puzzle.toml",
+    "cylinder": "cylinder.toml",
+    "insertion": "insertion.toml",
+}
+
+
+def task_problem(
+    name: str,
+    scene: str,
+    t_max: float,
+    trials: int,
+    file: str | None = None,
+    scene_overrides: Mapping[str, Any] | None = None,
+    taxonomy: str | None = None,
+) -> tuple[LearningProblem, str]:
+    """``config/problems/<file>`` (default: the scene's, ``SCENE_PROBLEM``) with the experiment's name,
+    t_max and trial budget, and ``scene_overrides`` on top of its scene; (problem, file used)."""
+    rel = file or SCENE_PROBLEM.get(scene)
+    if rel is None:
+        raise SystemExit(f"no problem file for scene {scene!r} (have: {', '.join(sorted(SCENE_PROBLEM))})")
+    path = PROBLEMS / rel
+    doc = tomllib.loads(path.read_text(encoding="utf-8"))
+    p = doc["problem"]
+    p["name"], p["t_max"], p["trials"] = name, float(t_max), int(trials)
+    p["scene"] = {**p.get("scene", {}), **dict(scene_overrides or {})}
+    if taxonomy:
+        p["taxonomy"] = taxonomy
+    return parse_problem(doc, source=str(path)), f"config/problems/{rel}"
 
 
 def insertion_problem(
@@ -163,6 +250,147 @@ class Harness:
             if not sep or not fam or not scene:
                 raise SystemExit(f"{name}: --scene wants FAMILY=SCENE, got {item!r}")
             self.remap[fam] = scene
+        # checkpointing
+        self.settings = {k: v for k, v in sorted(vars(args).items()) if k not in _RUN_CONTROL}
+        self.checkpoint = self.out / f"{name}.cells.jsonl"
+        self._done: dict[str, dict[str, Any]] = {}
+        self._sessions: list[dict[str, Any]] = []
+        self._planned: list[str] = []
+        self._pending: list[str] = []
+        self._new = 0
+        self._new_walls: list[float] = []
+        self._stop: str | None = None
+        self._signals = 0
+        self.max_cells = getattr(args, "max_cells", None)
+        self.until = _until(getattr(args, "until", None))
+        self.started_utc = time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
+        self.report_only = bool(getattr(args, "report", False))
+        if self.report_only and not self.checkpoint.exists():
+            raise SystemExit(f"{name}: --report: no checkpoint {self.checkpoint}")
+        self._load_checkpoint(
+            bool(getattr(args, "resume", False)) or self.report_only, bool(getattr(args, "fresh", False))
+        )
+        self._old_handlers: dict[int, Any] = {}
+
+    # ---- checkpoint ----------------------------------------------------------------------------
+    def _load_checkpoint(self, resume: bool, fresh: bool) -> None:
+        if not self.checkpoint.exists() or fresh:
+            return
+        if not resume:
+            raise SystemExit(
+                f"{self.name}: {self.checkpoint} holds a previous run's cells; pass --resume to "
+                "continue it or --fresh to discard it"
+            )
+        header: dict[str, Any] | None = None
+        for i, line in enumerate(self.checkpoint.read_text().splitlines()):
+            if not line.strip():
+                continue
+            try:
+                rec = json.loads(line)
+            except json.JSONDecodeError as e:
+                raise SystemExit(f"{self.name}: {self.checkpoint} line {i + 1} is not JSON ({e})") from e
+            if "header" in rec:
+                header = rec["header"]
+            elif "cell" in rec:
+                self._done[rec["cell"]] = rec
+            elif "session" in rec:
+                self._sessions.append(rec["session"])
+        if header is None:
+            raise SystemExit(f"{self.name}: {self.checkpoint} has no header line")
+        theirs = header.get("settings", {})
+        diff = sorted(k for k in set(theirs) | set(self.settings) if theirs.get(k) != self.settings.get(k))
+        if header.get("experiment") != self.name or diff:
+            raise SystemExit(
+                f"{self.name}: cannot resume {self.checkpoint}: its settings differ in "
+                + ", ".join(f"{k} (checkpoint {theirs.get(k)!r}, now {self.settings.get(k)!r})" for k in diff)
+            )
+        print(f"{self.name}: resuming {self.checkpoint}: {len(self._done)} cell(s) done", flush=True)
+
+    def _write_checkpoint(self, session: dict[str, Any] | None = None) -> None:
+        self.out.mkdir(parents=True, exist_ok=True)
+        lines = [{"header": {"experiment": self.name, "settings": self.settings}}]
+        lines += [{"session": s} for s in self._sessions + ([session] if session else [])]
+        lines += list(self._done.values())
+        tmp = self.checkpoint.with_name(self.checkpoint.name + ".tmp")
+        with open(tmp, "w") as fh:
+            for rec in lines:
+                fh.write(json.dumps(rec, allow_nan=False, default=_jsonable) + "\n")
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, self.checkpoint)
+
+    def _on_signal(self, signum: int, _frame: Any) -> None:
+        self._signals += 1
+        if self._signals == 1:
+            self._stop = f"signal {signal.Signals(signum).name}"
+            print(f"{self.name}: {self._stop}: stopping after the running cell", flush=True)
+        else:
+            raise KeyboardInterrupt
+
+    def cell(
+        self, name: str, run: Callable[[], dict[str, Any]], ready: bool = True, needed: bool = False
+    ) -> dict[str, Any] | None:
+        """One checkpointed cell: its data from the checkpoint, or ``run()``'s (recorded at once).
+
+        ``None`` when the cell is not wanted (``--only``; ``needed``: other cells need it, so it
+        runs all the same), not ``ready`` (it needs cells not done yet) or the run is stopping;
+        such a cell (except an unwanted one) counts as pending.
+        """
+        if not needed and not self.wants(name):
+            return None
+        self._planned.append(name)
+        if name in self._done:
+            return dict(self._done[name]["data"])
+        if not ready:
+            self._pending.append(name)
+            return None
+        if self._stop is None and self.report_only:
+            self._stop = "--report: aggregated the checkpoint's cells, ran none"
+        if self._stop is None and self.max_cells is not None and self._new >= self.max_cells:
+            self._stop = f"--max-cells {self.max_cells} reached"
+        if self._stop is None and self.until is not None:
+            est = float(np.median(self._new_walls)) if self._new_walls else 0.0
+            if time.time() + est > self.until:
+                self._stop = f"--until {self.args.until}: the next cell (~{est:.0f} s) would not end in time"
+        if self._stop is not None:
+            self._pending.append(name)
+            return None
+        load0, t0 = _load(), time.monotonic()
+        try:
+            data = run()
+        except KeyboardInterrupt:
+            self._stop = self._stop or "interrupted"
+            print(f"{self.name}: {name} aborted ({self._stop}), not recorded", flush=True)
+            self._pending.append(name)
+            self.close_fleet()
+            return None
+        wall = time.monotonic() - t0
+        self._done[name] = {
+            "cell": name,
+            "data": data,
+            "wall_s": round(wall, 1),
+            "load_1m": [load0, _load()],
+            "finished_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+        }
+        self._new += 1
+        self._new_walls.append(wall)
+        self._write_checkpoint()
+        # the file round trip: a resumed run aggregates exactly what an uninterrupted one does
+        return json.loads(json.dumps(data, allow_nan=False, default=_jsonable))
+
+    def progress(self) -> dict[str, Any]:
+        done = [c for c in self._planned if c in self._done]
+        loads = [x for c in done for x in self._done[c].get("load_1m", []) if x is not None]
+        return {
+            "complete": not self._pending,
+            "cells_done": len(done),
+            "cells_total": len(self._planned),
+            "pending": self._pending[:20] + (["..."] if len(self._pending) > 20 else []),
+            "stopped": self._stop,
+            "cells_run_this_session": self._new,
+            "cell_wall_s_total": round(sum(float(self._done[c]["wall_s"]) for c in done), 1),
+            "load_1m_range": [min(loads), max(loads)] if loads else None,
+        }
 
     # ---- cells -------------------------------------------------------------------------------
     def wants(self, cell: str) -> bool:
@@ -206,10 +434,14 @@ class Harness:
         self._fleet_scene = None
 
     def __enter__(self) -> Harness:
+        for sig in (signal.SIGTERM, signal.SIGINT):
+            self._old_handlers[sig] = signal.signal(sig, self._on_signal)
         return self
 
     def __exit__(self, *exc: object) -> None:
         self.close_fleet()
+        for sig, old in self._old_handlers.items():
+            signal.signal(sig, old)
 
     # ---- learning ----------------------------------------------------------------------------
     def store(self, tag: str) -> ExperimentStore:
@@ -300,15 +532,37 @@ class Harness:
     def finish(self, doc: dict[str, Any], plot: Callable[[dict[str, Any], Path], None] | None = None) -> int:
         self.close_fleet()
         wall = time.monotonic() - self.t0
+        prog = self.progress()
+        session = {
+            "started_utc": self.started_utc,
+            "ended_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+            "wall_s": round(wall, 1),
+            "cells_run": self._new,
+            "load_1m_end": _load(),
+            "stopped": self._stop,
+        }
+        if not self.report_only:  # a report leaves the checkpoint to the run that owns it
+            self._write_checkpoint(session)
+            self._sessions.append(session)
         doc = {
             "experiment": self.name,
             "mode": "quick" if self.quick else "full",
+            # a report stands for the run whose checkpoint it reads: the command that continues it
             "command": " ".join(
-                shlex.quote(a) for a in [f"scripts/experiments/{self.name}.py", *sys.argv[1:]]
+                shlex.quote(a)
+                for a in [
+                    f"scripts/experiments/{self.name}.py",
+                    *("--resume" if a == "--report" and self.report_only else a for a in sys.argv[1:]),
+                ]
             ),
             "seed": self.seed,
             "agents": int(self.args.agents),
-            "wall_s": round(wall, 1),
+            # a report during a run: that session has not ended, its cells' wall time counts
+            "wall_s": round(
+                max(sum(float(x["wall_s"]) for x in self._sessions), float(prog["cell_wall_s_total"])), 1
+            ),
+            "progress": prog,
+            "sessions": self._sessions,
             "machine": f"{platform.machine()} {os.cpu_count()} cores, shared with other sessions",
             "stand_ins": self.remap,
             **doc,
@@ -319,7 +573,11 @@ class Harness:
         tmp = path.with_name(path.name + ".tmp")
         tmp.write_text(json.dumps(doc, indent=1, allow_nan=False, default=_jsonable) + "\n")
         os.replace(tmp, path)
-        print(f"{self.name}: wrote {path} ({wall:.0f} s)")
+        label = "complete" if prog["complete"] else "PARTIAL"
+        print(
+            f"{self.name}: wrote {path} ({wall:.0f} s; {label}: "
+            f"{prog['cells_done']}/{prog['cells_total']} cells)"
+        )
         if plot is not None:
             png = self.out / f"{self.name}.png"
             plot(doc, png)
@@ -329,6 +587,12 @@ class Harness:
             for m in self._missing:
                 print(f"  {m['cell']}: {m['why']}")
             return EXIT_MISSING
+        if not prog["complete"]:
+            print(
+                f"{self.name}: stopped ({prog['stopped']}); {len(self._pending)} cell(s) pending; "
+                f"continue with the same command and --resume --out {self.out}"
+            )
+            return EXIT_PARTIAL
         return EXIT_OK
 
 
@@ -360,9 +624,18 @@ def cost_of(result: Mapping[str, Any], problem: LearningProblem) -> tuple[float,
     return cost_from_result(result, problem)
 
 
+def partial_note(doc: Mapping[str, Any]) -> str:
+    """'' for a complete result, else ' (PARTIAL: d/t cells)' for titles and tables."""
+    p = doc.get("progress") or {}
+    if p.get("complete", True):
+        return ""
+    return f" (PARTIAL: {p['cells_done']}/{p['cells_total']} cells)"
+
+
 __all__ = [
     "EXIT_MISSING",
     "EXIT_OK",
+    "EXIT_PARTIAL",
     "HOLE",
     "INSERTION_DOMAIN",
     "RESULTS",
@@ -374,6 +647,8 @@ __all__ = [
     "finite",
     "insertion_problem",
     "mean_sd",
+    "partial_note",
     "success_trials",
+    "task_problem",
     "trial_seed",
 ]

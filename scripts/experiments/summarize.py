@@ -25,19 +25,31 @@ def ms(d: dict[str, Any] | None, nd: int = 2) -> str:
 
 def head(doc: dict[str, Any]) -> str:
     miss = f"; missing: {', '.join(m['cell'] for m in doc['missing'])}" if doc["missing"] else ""
-    return f"`{doc['command']}` — {doc['mode']} mode, {doc['wall_s']:.0f} s wall{miss}\n"
+    p = doc.get("progress")
+    prog = ""
+    if p:
+        state = "complete" if p["complete"] else "**PARTIAL**"
+        load = p.get("load_1m_range")
+        sessions = doc.get("sessions") or []
+        running = " and one still running" if "--report" in (p.get("stopped") or "") else ""
+        prog = f"; {state}: {p['cells_done']}/{p['cells_total']} cells in {len(sessions)} finished session(s)"
+        prog += running + (f", load average {load[0]:.1f}–{load[1]:.1f} on 2 cores" if load else "")
+        if sessions:
+            prog += f" ({sessions[0]['started_utc']} – {sessions[-1]['ended_utc']})"
+    return f"`{doc['command']}` — {doc['mode']} mode, {doc['wall_s']:.0f} s wall{prog}{miss}\n"
 
 
 def fig_4_4(doc: dict[str, Any]) -> str:
     out = [
         head(doc),
-        "| task / algorithm | runs × trials | final mean best cost (s) | 90 % band |",
+        "| task / algorithm | runs (done/planned) × trials | final mean best cost (s) | 90 % band |",
         "| --- | --- | --- | --- |",
     ]
     for k, c in doc["cells"].items():
         if k.count("/") == 1:
             out.append(
-                f"| {k} | {c['runs']} × {c['trials']} | {c['final_mean']:.3f} | "
+                f"| {k} | {c['runs']}/{c.get('runs_planned', c['runs'])} × {c['trials']} | "
+                f"{c['final_mean']:.3f} | "
                 f"{c['lo'][-1]:.3f}–{c['hi'][-1]:.3f} |"
             )
     return "\n".join(out)
@@ -47,15 +59,17 @@ def table_4_3_4_4(doc: dict[str, Any]) -> str:
     th = doc["thesis"]
     out = [
         head(doc),
-        "| algorithm | optimised cost, sim (thesis) | success per episode %, sim | thesis ep. 1 → 10 |",
-        "| --- | --- | --- | --- |",
+        "| algorithm | runs | optimised cost, sim (thesis) | success per episode %, sim "
+        "| thesis ep. 1 → 10 |",
+        "| --- | --- | --- | --- | --- |",
     ]
     for alg, row in doc["table"].items():
         c, v = th["table_4_3"].get(alg, (None, None))
         eps = " / ".join(f"{p:.0f}" for p in row["episode_success_pct"])
         t44 = th["table_4_4"].get(alg)
         out.append(
-            f"| {alg} | {f(row['optimised_cost_mean'], 3)} ({f(c, 4)}, var {f(v, 4)}) | {eps} | "
+            f"| {alg} | {row['runs']}/{row.get('runs_planned', row['runs'])} | "
+            f"{f(row['optimised_cost_mean'], 3)} ({f(c, 4)}, var {f(v, 4)}) | {eps} | "
             f"{t44[0]} → {t44[-1]} |"
             if t44
             else ""

@@ -27,7 +27,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from harness import HOLE, Harness, cell_seed, common_parser, mean_sd
+from harness import HOLE, Harness, cell_seed, common_parser, mean_sd, partial_note
 
 from mios.body.scenes import SCENES
 from mios.skills.registry import default_registry
@@ -218,27 +218,43 @@ def main() -> int:
             over: dict[str, Any] = {}
             if "offset_xy_max" in spec and e > 0:
                 over["offset_xy_max"] = min(e, spec["offset_xy_max"].max)
-            runs = []
-            for k in range(n):
-                seed = trial_seed(cell_seed(h.seed, "table_4_2", label), k, stream=7)
-                res = h.run_skill(scene, skill, objects, params, over, seed, setup, t_max=30.0)
-                # the scene's physical verdict (context.physics) judges a peg/key in its hole:
-                # it applies to the insertion skill only (after an extraction it must be False)
-                phys = ((res.get("context") or {}).get("physics") or {}).get("success")
-                phys = phys if skill == "insertion" else None
-                ok = bool(res.get("success")) and phys is not False
-                terms = res.get("cost") or {}
-                runs.append(
-                    {
-                        "seed": seed,
-                        "success": ok,
-                        "robot_success": bool(res.get("success")),
-                        "physics": phys,
-                        "setup_failed": bool(res.get("setup_failed")),
-                        "time_s": res.get("duration"),
-                        "contact_torque_Nm": terms.get("contact_torque"),
-                    }
-                )
+
+            def measure(
+                skill: str = skill,
+                objects: dict[str, str] = objects,
+                params: dict[str, Any] = params,
+                setup: list[dict[str, Any]] = setup,
+                scene: str = scene,
+                over: dict[str, Any] = over,
+                label: str = label,
+            ) -> dict[str, Any]:
+                runs = []
+                for k in range(n):
+                    seed = trial_seed(cell_seed(h.seed, "table_4_2", label), k, stream=7)
+                    res = h.run_skill(scene, skill, objects, params, over, seed, setup, t_max=30.0)
+                    # the scene's physical verdict (context.physics) judges a peg/key in its hole:
+                    # it applies to the insertion skill only (after an extraction it must be False)
+                    phys = ((res.get("context") or {}).get("physics") or {}).get("success")
+                    phys = phys if skill == "insertion" else None
+                    ok = bool(res.get("success")) and phys is not False
+                    terms = res.get("cost") or {}
+                    runs.append(
+                        {
+                            "seed": seed,
+                            "success": ok,
+                            "robot_success": bool(res.get("success")),
+                            "physics": phys,
+                            "setup_failed": bool(res.get("setup_failed")),
+                            "time_s": res.get("duration"),
+                            "contact_torque_Nm": terms.get("contact_torque"),
+                        }
+                    )
+                return {"runs": runs}
+
+            data = h.cell(label, measure)
+            if data is None:
+                continue
+            runs = data["runs"]
             ok_runs = [r for r in runs if r["success"]]
             table[label] = {
                 "skill": skill,
@@ -303,7 +319,9 @@ def plot(doc: dict[str, Any], path: Path) -> None:
     a2.barh(y + 0.2, th_t, 0.4, label="thesis", alpha=0.6)
     a2.set_yticks(y, [""] * len(rows))
     a2.set_xlabel("execution time (s)")
-    fig.suptitle(f"Table 4.2 in simulation ({doc['mode']} mode, n = {doc['settings']['n']} per row)")
+    fig.suptitle(
+        f"Table 4.2 in simulation ({doc['mode']} mode, n = {doc['settings']['n']} per row){partial_note(doc)}"
+    )
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)

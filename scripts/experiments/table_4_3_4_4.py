@@ -21,7 +21,15 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from harness import Harness, cell_seed, common_parser, curve_band, finite, insertion_problem
+from harness import (
+    Harness,
+    cell_seed,
+    common_parser,
+    curve_band,
+    finite,
+    partial_note,
+    task_problem,
+)
 
 ALGORITHMS = ("psp", "hireps", "cmaes")
 THESIS = {
@@ -53,53 +61,68 @@ def main() -> int:
     table: dict[str, Any] = {}
     with Harness("table_4_3_4_4", args) as h:
         scene, stand_in = h.scene_for(args.task)
-        for alg in args.algorithms.split(","):
-            if not h.available(alg, scene, alg):
-                continue
-            run_costs, run_ok, ok_costs, curves = [], [], [], []
-            for run in range(runs):
+        algs = [a for a in args.algorithms.split(",") if h.available(a, scene, a)]
+        # run-major order: a run stopped part-way (a session ends) has every algorithm's first runs
+        for run in range(runs):
+            for alg in algs:
                 cell = f"{alg}/{run}"
-                if not h.wants(cell):
-                    continue
                 seed = cell_seed(h.seed, "table_4_3_4_4", cell)
-                problem = insertion_problem(
-                    f"t43_{args.task}", {}, t_max, trials, taxonomy=f"insertion/{args.task}"
+                problem, _ = task_problem(
+                    f"t43_{args.task}", scene, t_max, trials, taxonomy=f"insertion/{args.task}"
                 )
-                summary, tr = h.learn(problem, scene, seed, alg, trials, per_episode)
-                ok = [bool(t["success"]) for t in tr]
-                costs = [float(t["cost"]) for t in tr]
-                succ_costs = [c for c, s in zip(costs, ok, strict=True) if s]
-                cells[cell] = {
-                    "seed": seed,
-                    "scene": scene,
-                    "stand_in": stand_in,
-                    "costs": costs,
-                    "successes": ok,
-                    "episode_success_pct": episode_success(ok, per_episode),
-                    "best_cost": finite(summary["best_cost"]),
-                    "wall_s": summary["wall_s"],
-                }
+
+                def learn(
+                    problem: Any = problem, seed: int = seed, alg: str = alg, cell: str = cell
+                ) -> dict[str, Any]:
+                    summary, tr = h.learn(problem, scene, seed, alg, trials, per_episode)
+                    ok = [bool(t["success"]) for t in tr]
+                    data = {
+                        "seed": seed,
+                        "scene": scene,
+                        "stand_in": stand_in,
+                        "costs": [float(t["cost"]) for t in tr],
+                        "successes": ok,
+                        "episode_success_pct": episode_success(ok, per_episode),
+                        "best_cost": finite(summary["best_cost"]),
+                        "wall_s": summary["wall_s"],
+                    }
+                    print(
+                        f"{cell}: episodes {data['episode_success_pct']} best {summary['best_cost']} "
+                        f"({summary['wall_s']:.0f} s)",
+                        flush=True,
+                    )
+                    return data
+
+                data = h.cell(cell, learn)
+                if data is not None:
+                    cells[cell] = data
+        for alg in algs:
+            run_costs, run_ok, curves = [], [], []
+            for run in range(runs):
+                data = cells.get(f"{alg}/{run}")
+                if data is None:
+                    continue
+                ok, costs = data["successes"], data["costs"]
                 run_ok.append(episode_success(ok, per_episode))
                 # Table 4.3's "optimised cost": the cost of the successful trials of the last episode
                 last = [c for c, s in zip(costs[-per_episode:], ok[-per_episode:], strict=True) if s]
                 if last:
                     run_costs.append(float(np.mean(last)))
-                ok_costs.extend(succ_costs)
                 curves.append(costs)
-                print(
-                    f"{cell}: episodes {cells[cell]['episode_success_pct']} best {summary['best_cost']} "
-                    f"({summary['wall_s']:.0f} s)",
-                    flush=True,
-                )
             if run_ok:
                 table[alg] = {
                     "runs": len(run_ok),
+                    "runs_planned": runs,
                     "optimised_cost_mean": float(np.mean(run_costs)) if run_costs else None,
                     "optimised_cost_var": float(np.var(run_costs, ddof=1)) if len(run_costs) > 1 else None,
                     "runs_with_success_in_last_episode": len(run_costs),
                     "episode_success_pct": np.mean(np.array(run_ok), axis=0).tolist(),
                     "curve": curve_band(curves, 0.9),
                 }
+        cells = {
+            k: cells[k]
+            for k in sorted(cells, key=lambda c: (algs.index(c.split("/")[0]), int(c.split("/")[1])))
+        }
         doc = {
             "thesis": THESIS,
             "settings": {
@@ -109,6 +132,7 @@ def main() -> int:
                 "t_max_s": t_max,
                 "scene": scene,
                 "stand_in": stand_in,
+                "problem": task_problem("t43", scene, t_max, trials)[1],
             },
             "table": table,
             "cells": cells,
@@ -143,7 +167,10 @@ def plot(doc: dict[str, Any], path: Path) -> None:
     a2.set_xlabel("trial")
     a2.set_ylabel("best cost (s)")
     a2.legend(fontsize=7)
-    fig.suptitle(f"Tables 4.3/4.4 in simulation ({doc['mode']} mode, scene {doc['settings']['scene']})")
+    fig.suptitle(
+        f"Tables 4.3/4.4 in simulation ({doc['mode']} mode, scene {doc['settings']['scene']})"
+        f"{partial_note(doc)}"
+    )
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)

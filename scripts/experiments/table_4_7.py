@@ -30,7 +30,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from harness import Harness, cell_seed, common_parser, finite, insertion_problem, mean_sd
+from harness import Harness, cell_seed, common_parser, finite, insertion_problem, mean_sd, partial_note
 
 from services.learning.engine import trial_seed
 
@@ -94,13 +94,16 @@ def main() -> int:
         scene, _ = h.scene_for(SCENE)
         if not h.available("task_board", scene, "cmaes"):
             return h.finish({"thesis": THESIS})
+        wanted: dict[str, int] = {}
         for name in skills:
             skill, objects, fixed, setup = PROBLEMS[name]
             learned[name] = []
+            wanted[name] = 0
             for rep in range(reps):
                 cell = f"{name}/{rep}"
                 if not h.wants(cell):
                     continue
+                wanted[name] += 1
                 seed = cell_seed(h.seed, "table_4_7", cell)
                 problem = insertion_problem(
                     f"t47_{name}",
@@ -113,65 +116,100 @@ def main() -> int:
                     skill=skill,
                     taxonomy=f"task_board/{name}",
                 )
-                # thesis: 20 generations; the population is CMA-ES's default 4 + 3 ln(dim)
-                dim = h.space_dim(scene, problem)
-                pop = 2 if args.quick else 4 + int(3 * math.log(max(dim, 1)))
-                gens = 1 if args.quick else 20
-                summary, tr = h.learn(problem, scene, seed, "cmaes", gens * pop, pop)
-                best = dict(summary.get("best_parameters") or {})
-                learned[name].append(best)
-                cells[cell] = {
-                    "seed": seed,
-                    "trials": len(tr),
-                    "costs": [float(t["cost"]) for t in tr],
-                    "successes": [bool(t["success"]) for t in tr],
-                    "best_cost": finite(summary["best_cost"]),
-                    "best_parameters": best,
-                    "best_source": summary.get("best_source"),
-                    "wall_s": summary["wall_s"],
-                }
-                print(
-                    f"{cell}: best {summary['best_cost']} ok {summary['successes']}/{len(tr)} "
-                    f"({summary['wall_s']:.0f} s)",
-                    flush=True,
-                )
+
+                def learn(cell: str = cell, seed: int = seed, problem: Any = problem) -> dict[str, Any]:
+                    # thesis: 20 generations; the population is CMA-ES's default 4 + 3 ln(dim)
+                    dim = h.space_dim(scene, problem)
+                    pop = 2 if args.quick else 4 + int(3 * math.log(max(dim, 1)))
+                    gens = 1 if args.quick else 20
+                    summary, tr = h.learn(problem, scene, seed, "cmaes", gens * pop, pop)
+                    print(
+                        f"{cell}: best {summary['best_cost']} ok {summary['successes']}/{len(tr)} "
+                        f"({summary['wall_s']:.0f} s)",
+                        flush=True,
+                    )
+                    return {
+                        "seed": seed,
+                        "trials": len(tr),
+                        "costs": [float(t["cost"]) for t in tr],
+                        "successes": [bool(t["success"]) for t in tr],
+                        "best_cost": finite(summary["best_cost"]),
+                        "best_parameters": dict(summary.get("best_parameters") or {}),
+                        "best_source": summary.get("best_source"),
+                        "wall_s": summary["wall_s"],
+                    }
+
+                data = h.cell(cell, learn)
+                if data is None:
+                    continue
+                learned[name].append(data["best_parameters"])
+                cells[cell] = data
+        pending_row = {"n": 0, "mean": None, "sd": None, "success_rate": None, "pending": True}
         table: dict[str, Any] = {}
         for name in skills:
             skill, objects, fixed, setup = PROBLEMS[name]
             row: dict[str, Any] = {}
             for which in ("defaults", "learned"):
                 sets = [{}] if which == "defaults" else learned.get(name, [])
-                runs = []
-                for i, params in enumerate(sets):
-                    for k in range(n_measure):
-                        seed = trial_seed(
-                            cell_seed(h.seed, "table_4_7", "measure", name), i * 1000 + k, stream=7
-                        )
-                        res = h.run_skill(
-                            scene, skill, objects, {**fixed, **params}, {}, seed, setup, t_max=30.0
-                        )
-                        runs.append((bool(res.get("success")), res.get("duration")))
+
+                def measure(
+                    sets: list[dict[str, Any]] = sets,
+                    name: str = name,
+                    skill: str = skill,
+                    objects: dict[str, str] = objects,
+                    fixed: dict[str, Any] = fixed,
+                    setup: list[dict[str, Any]] = setup,
+                ) -> dict[str, Any]:
+                    runs = []
+                    for i, params in enumerate(sets):
+                        for k in range(n_measure):
+                            seed = trial_seed(
+                                cell_seed(h.seed, "table_4_7", "measure", name), i * 1000 + k, stream=7
+                            )
+                            res = h.run_skill(
+                                scene, skill, objects, {**fixed, **params}, {}, seed, setup, t_max=30.0
+                            )
+                            runs.append((bool(res.get("success")), res.get("duration")))
+                    return {"runs": runs}
+
+                # the learned parameters are measured once every wanted repetition has learned them
+                ready = which == "defaults" or len(learned[name]) == wanted[name]
+                data = h.cell(f"measure/{name}/{which}", measure, ready=ready)
+                if data is None:
+                    row[which] = dict(pending_row)
+                    continue
+                runs = data["runs"]
                 times = [d for ok, d in runs if ok and d is not None]
                 row[which] = {
                     **mean_sd(times),
                     "success_rate": (sum(ok for ok, _ in runs) / len(runs)) if runs else None,
                 }
-                cells[f"measure/{name}/{which}"] = {"runs": runs}
+                cells[f"measure/{name}/{which}"] = data
             table[name] = row
             print(f"{name}: defaults {row['defaults']} learned {row['learned']}", flush=True)
+        all_learned = all(len(learned[n]) == wanted[n] for n in skills)
         for which in ("defaults", "learned"):
             params = {} if which == "defaults" else {n: v[0] for n, v in learned.items() if v}
-            runs = []
-            for k in range(n_measure):
-                seed = trial_seed(cell_seed(h.seed, "table_4_7", "task"), k, stream=7)
-                res = _run_task(h, scene, task_steps(params), seed)
-                runs.append((bool(res.get("success")), res.get("duration")))
+
+            def measure_task(params: dict[str, Any] = params) -> dict[str, Any]:
+                runs = []
+                for k in range(n_measure):
+                    seed = trial_seed(cell_seed(h.seed, "table_4_7", "task"), k, stream=7)
+                    res = _run_task(h, scene, task_steps(params), seed)
+                    runs.append((bool(res.get("success")), res.get("duration")))
+                return {"runs": runs}
+
+            data = h.cell(f"measure/task/{which}", measure_task, ready=which == "defaults" or all_learned)
+            if data is None:
+                table.setdefault("task", {})[which] = dict(pending_row)
+                continue
+            runs = data["runs"]
             times = [d for ok, d in runs if ok and d is not None]
             table.setdefault("task", {})[which] = {
                 **mean_sd(times),
                 "success_rate": sum(ok for ok, _ in runs) / len(runs) if runs else None,
             }
-            cells[f"measure/task/{which}"] = {"runs": runs}
+            cells[f"measure/task/{which}"] = data
         doc = {
             "thesis": {"columns": THESIS_COLUMNS, "rows": THESIS},
             "settings": {
@@ -231,7 +269,9 @@ def plot(doc: dict[str, Any], path: Path) -> None:
     ax.set_xticks(x, rows)
     ax.set_ylabel("execution time (s)")
     ax.legend(fontsize=7, ncol=3)
-    ax.set_title(f"Table 4.7 in simulation ({doc['mode']} mode) next to the thesis's columns")
+    ax.set_title(
+        f"Table 4.7 in simulation ({doc['mode']} mode) next to the thesis's columns{partial_note(doc)}"
+    )
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
