@@ -107,12 +107,23 @@ def _parser() -> argparse.ArgumentParser:
         help="play into the web dashboard at http://HOST:PORT/ instead (ws PORT, gRPC PORT+1, UDP PORT+2)",
     )
 
-    v = sub.add_parser("render", help="render a recorded task to a video (MuJoCo offscreen)")
+    v = sub.add_parser(
+        "render",
+        help="render a recorded or finished task to a video (MuJoCo offscreen)",
+        description="Render a recording, or a task by uuid: its recording when there is one, else the "
+        "task re-simulated from the start record the daemon keeps in its memory for every task.",
+    )
     src = v.add_mutually_exclusive_group(required=True)
     src.add_argument("file", nargs="?", help="a recording, e.g. DIR/<task_uuid>.mcap")
-    src.add_argument("--task", help="task uuid: renders DIR/<uuid>.mcap of --dir")
-    v.add_argument("--dir", help="recording directory for --task (default: the daemon's default for --name)")
-    v.add_argument("--name", default="mios", help="daemon name for the default --dir")
+    src.add_argument("--task", help="task uuid: its recording in --dir, else re-simulated from memory")
+    v.add_argument("--dir", help="recording directory for --task (default: <data dir>/recordings)")
+    v.add_argument("--name", default="mios", help="the daemon's name (its memory and default dirs)")
+    mem = v.add_mutually_exclusive_group()
+    mem.add_argument("--data-dir", help="the daemon's data dir (mios serve --data-dir; default for --name)")
+    mem.add_argument("--db", help="the daemon's MongoDB URI (mios serve --db)")
+    v.add_argument(
+        "--resimulate", action="store_true", help="re-simulate from memory even when a recording exists"
+    )
     v.add_argument("--out", required=True, help="FILE.mp4 or FILE.gif")
     v.add_argument("--fps", type=int, default=30)
     v.add_argument("--width", type=int, default=640)
@@ -157,15 +168,22 @@ async def _replay_dashboard(args: argparse.Namespace) -> int:
 def _render(args: argparse.Namespace) -> int:
     from mios.viz.render import render
 
+    size = {"fps": args.fps, "width": args.width, "height": args.height, "speed": args.speed}
     path = args.file
     if path is None:
         from mios.config import DaemonConfig
         from mios.viz.daemon_parts import default_record_dir
 
-        base = args.dir or str(default_record_dir(DaemonConfig(name=args.name)))
+        base = args.dir or str(default_record_dir(DaemonConfig(name=args.name, data_dir=args.data_dir)))
         path = os.path.join(base, f"{args.task}.mcap")
-    result = render(path, args.out, fps=args.fps, width=args.width, height=args.height, speed=args.speed)
-    print(json.dumps(result))
+        if args.resimulate or not os.path.isfile(path):
+            from mios.viz.task_source import render_from_memory
+
+            result = render_from_memory(args.task, args.out, name=args.name, data_dir=args.data_dir,
+                                        db=args.db, **size)  # fmt: skip
+            print(json.dumps(result))
+            return 0
+    print(json.dumps(render(path, args.out, **size) | {"source": "recording"}))
     return 0
 
 

@@ -8,6 +8,7 @@ release can migrate them (:func:`migrate`).
 
 from __future__ import annotations
 
+import json
 import math
 import re
 from collections.abc import Mapping
@@ -22,14 +23,15 @@ from mios.types import pose_from_column_major
 
 SCHEMA_VERSION = 1
 
-Kind = Literal["objects", "parameters", "skill_defaults", "results"]
-KINDS: tuple[Kind, ...] = ("objects", "parameters", "skill_defaults", "results")
+Kind = Literal["objects", "parameters", "skill_defaults", "results", "task_starts"]
+KINDS: tuple[Kind, ...] = ("objects", "parameters", "skill_defaults", "results", "task_starts")
 # the field of each document kind that names it (unique per robot)
 KEY_FIELD: dict[Kind, str] = {
     "objects": "name",
     "parameters": "name",
     "skill_defaults": "skill",
     "results": "task_uuid",
+    "task_starts": "task_uuid",  # a task's re-simulation seed (mios.viz.seed), one per started task
 }
 # fields the memory adds to a stored document (never accepted from a client)
 STORED_FIELDS = ("_id", "robot", "seq", "schema_version", "updated_at")
@@ -290,6 +292,26 @@ def validate_result(data: Any) -> dict[str, Any]:
         "context": _dict(data.get("context"), "context"),
     }
     return out
+
+
+MAX_TASK_START_BYTES = 512 * 1024
+
+
+def validate_task_start(data: Any) -> dict[str, Any]:
+    """A task's re-simulation seed (:mod:`mios.viz.seed`): ``task_uuid`` (str), ``format`` (int),
+    ``simulated`` (bool) and free-form JSON besides; at most :data:`MAX_TASK_START_BYTES` stored."""
+    doc = _dict(data, "task_start")
+    uuid = doc.get("task_uuid")
+    if not isinstance(uuid, str) or not 0 < len(uuid) <= 128 or uuid.startswith("$"):
+        raise ValidationError("task_uuid", f"must be a non-empty string of <= 128 characters, got {uuid!r}")
+    if not isinstance(doc.get("format"), int) or not isinstance(doc.get("simulated"), bool):
+        raise ValidationError("task_start", "needs format (int) and simulated (bool)")
+    for k in STORED_FIELDS:
+        doc.pop(k, None)
+    size = len(json.dumps(doc, separators=(",", ":")))
+    if size > MAX_TASK_START_BYTES:
+        raise ValidationError("task_start", f"is {size} bytes, more than {MAX_TASK_START_BYTES}")
+    return doc
 
 
 def check_size(doc_json: str, what: str) -> None:

@@ -34,10 +34,12 @@ from mios.memory.documents import (
     validate_parameter,
     validate_result,
     validate_skill_defaults,
+    validate_task_start,
 )
 from mios.memory.writer import CloseReport, WriteQueue
 
 log = logging.getLogger("mios.memory")
+STARTS_IN_RAM = 64  # task start records kept in RAM (each ~10 kB; older ones are read from the store)
 
 
 class Memory:
@@ -69,6 +71,7 @@ class Memory:
         self._params: dict[str, Any] = {}
         self._skill_defaults: dict[str, dict[str, Any]] = {}
         self._results: OrderedDict[str, dict[str, Any]] = OrderedDict()  # by seq, ascending
+        self._starts: OrderedDict[str, dict[str, Any]] = OrderedDict()  # task start records
         self._touched: dict[Kind, set[str]] = {k: set() for k in KEY_FIELD}
         self._results_complete = store is None  # RAM holds every stored result
         self._last_seq = 0
@@ -340,6 +343,33 @@ class Memory:
         older = self._store.results(after_seq=seq, before_seq=first_ram, limit=limit, newest_first=False)
         out = [self._view(migrate("results", d)) for d in older]
         return (out + ram_view)[:limit]
+
+    # -- task start records (re-simulation seeds, mios.viz.seed) ---------------------------------
+    def put_task_start(self, doc: Mapping[str, Any]) -> None:
+        """Store a task's re-simulation seed (one per task; see :func:`validate_task_start`). RAM
+        keeps the newest :data:`STARTS_IN_RAM` (and any not yet durable); the store keeps them all."""
+        body = validate_task_start(doc)
+        with self._lock:
+            self._check_open()
+            stored, op = self._stamp("task_starts", body)
+            self._starts.pop(body["task_uuid"], None)
+            self._starts[body["task_uuid"]] = stored
+            self._enqueue(op)
+            durable = self._queue.durable_seq if self._queue is not None else 2**63
+            while len(self._starts) > STARTS_IN_RAM:
+                oldest = next(iter(self._starts.values()))
+                if int(oldest["seq"]) > durable:
+                    break
+                self._starts.popitem(last=False)
+
+    def get_task_start(self, task_uuid: str) -> dict[str, Any] | None:
+        """A task's re-simulation seed, from RAM or the long-term store (None: none stored)."""
+        with self._lock:
+            doc = self._starts.get(task_uuid)
+            if doc is not None or self._store is None:
+                return None if doc is None else self._view(doc)
+        found = self._store.get("task_starts", task_uuid)
+        return None if found is None else self._view(migrate("task_starts", found))
 
     # -- between tasks, status, shutdown ----------------------------------------------------------
     def task_started(self) -> None:

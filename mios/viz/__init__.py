@@ -10,5 +10,7 @@ Roles, one module each:
 - :mod:`~mios.viz.reading` — reading recordings back (``mcap`` + ``mcap-protobuf-support``);
 - :mod:`~mios.viz.replay`, :mod:`~mios.viz.render`, :mod:`~mios.viz.resim` — ``mios replay``,
   ``mios render`` and the determinism check (re-simulation from a recording's start state);
+- :mod:`~mios.viz.seed`, :mod:`~mios.viz.task_source` — every task's re-simulation seed, kept in
+  the daemon's memory, and reading it back (``mios render --task`` of a task never recorded);
 - :mod:`~mios.viz.dashboard` — the web dashboard served by plain HTTP GET on the websocket port.
 """

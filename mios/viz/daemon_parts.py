@@ -25,10 +25,12 @@ def default_record_dir(config: DaemonConfig) -> Path:
 
 
 class Viz:
-    def __init__(self, tap: Any, recorder: Any, live: Any) -> None:
-        self.tap, self.recorder, self.live = tap, recorder, live
+    def __init__(self, tap: Any, recorder: Any, live: Any, seeds: Any = None) -> None:
+        self.tap, self.recorder, self.live, self.seeds = tap, recorder, live, seeds
 
     def close(self) -> None:
+        if self.seeds is not None:
+            self.seeds.close()
         if self.recorder is not None:
             self.recorder.close()
         if self.live is not None:
@@ -36,6 +38,11 @@ class Viz:
 
 
 def start_viz(config: DaemonConfig, runner: Any, body: Any, engine: Any, memory: Any) -> Viz | None:
+    from mios.viz.seed import StartSeeds
+
+    # every task's re-simulation seed, into memory (mios render --task renders unrecorded tasks)
+    seeds = StartSeeds(body, engine, memory, robot=config.name, mode=config.mode)
+    seeds.start()
     try:
         from mios.viz.recorder import Recorder
         from mios.viz.tap import StateTap
@@ -47,7 +54,7 @@ def start_viz(config: DaemonConfig, runner: Any, body: Any, engine: Any, memory:
                 f"--record/--foxglove need the viz extra (pip install mios[viz]): {exc}"
             ) from None
         log.info("recordings unavailable (%s)", exc)
-        return None
+        return Viz(None, None, None, seeds)
     tap = StateTap(body)
     runner.on_cycle.append(tap.on_cycle)
     out = Path(config.record_dir) if config.record_dir else default_record_dir(config)
@@ -60,6 +67,7 @@ def start_viz(config: DaemonConfig, runner: Any, body: Any, engine: Any, memory:
         record_all=config.record_dir is not None,
         robot=config.name,
         tap=tap,
+        seeds=seeds,
     )
     recorder.start()
     live = None
@@ -70,4 +78,4 @@ def start_viz(config: DaemonConfig, runner: Any, body: Any, engine: Any, memory:
         # (reach it from elsewhere through a tunnel, e.g. ssh -L PORT:127.0.0.1:PORT)
         live = LiveServer(tap, "127.0.0.1", config.foxglove_port, name=config.name)
         live.start()
-    return Viz(tap, recorder, live)
+    return Viz(tap, recorder, live, seeds)

@@ -2,7 +2,8 @@
 
 Threads: the core loop fills the :class:`~mios.viz.tap.StateTap` (on while a recorded task runs)
 and, at a task's start, calls :meth:`Recorder.on_task_start` (the task engine's start hook): that
-captures MuJoCo's integration state (``mj_getState``, once per task) and tags the following rows
+takes the task's start state (:func:`mios.viz.seed.capture_start`, once per task — the capture
+:class:`~mios.viz.seed.StartSeeds` made for memory when it runs) and tags the following rows
 with the recording's number. The task engine's thread reports the task's end (its events). The
 recorder's thread (``mios-recorder``) drains the ring every few ms into per-task backlogs, and
 encodes the backlogs into the files as fast as it can, so a fast-mode task (sim time running
@@ -11,13 +12,13 @@ encodes the backlogs into the files as fast as it can, so a fast-mode task (sim 
 Besides the channels (:mod:`mios.viz.channels`), each file holds metadata records: ``mios.task``
 (robot, scene name, seed, parameters and placement, the task request, the poses of the objects
 it uses, the daemon mode) and ``mios.start`` (the MuJoCo state spec, the state as base64 float64,
-the robot time) when the file is opened, and ``mios.result`` (the TaskResult) when it is closed.
+the robot time and offset, the limiters', sensing model's and gripper's state, the scene build's
+fingerprint) when the file is opened, and ``mios.result`` (the TaskResult) when it is closed.
 Those are what :mod:`mios.viz.resim` needs to re-simulate the task.
 """
 
 from __future__ import annotations
 
-import base64
 import collections
 import json
 import logging
@@ -28,15 +29,14 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import mujoco
 import numpy as np
 
 from mios.errors import ConfigError
 from mios.viz.channels import Channels, transition_message
+from mios.viz.seed import capture_start, model_fingerprint, start_json, task_metadata
 from mios.viz.tap import RowLayout, StateTap
 
 log = logging.getLogger("mios.viz")
-STATE_SPEC = int(mujoco.mjtState.mjSTATE_INTEGRATION)
 TF_EVERY = 10  # /tf at 1/10 of the loop rate (100 Hz at 1 kHz); the other channels every cycle
 DRAIN_PERIOD_S = 0.005
 ENCODE_BATCH = 200
@@ -73,6 +73,7 @@ class Recorder:
         record_all: bool = False,
         robot: str = "mios",
         tap: StateTap | None = None,
+        seeds: Any = None,
     ) -> None:
         self.out_dir = Path(out_dir)
         if record_all:  # --record DIR: a bad directory fails the start; else made at the first recording
@@ -80,6 +81,7 @@ class Recorder:
         self.runner, self.body, self.engine, self.memory = runner, body, engine, memory
         self.record_all = record_all
         self.robot = robot
+        self.seeds = seeds  # mios.viz.seed.StartSeeds: its capture of the task's start is reused
         self.tap = tap or StateTap(body)
         self._own_tap = tap is None
         self._lock = threading.Lock()
@@ -144,27 +146,9 @@ class Recorder:
         """Engine hook on the loop thread, just before the task's first cycle."""
         if not (self.record_all or bool(getattr(task, "options", {}).get("record"))):
             return
-        m, d = self.body.model, self.body.data
-        state = np.empty(mujoco.mj_stateSize(m, STATE_SPEC))
-        mujoco.mj_getState(m, d, state, STATE_SPEC)
-        start = {
-            "state_spec": STATE_SPEC,
-            "state": state,
-            "time_s": float(lp.percept.time_s),
-            # the sim body's robot-time offset (resets keep robot time monotonic): with it, a
-            # re-simulation computes bit-identical percept times
-            "time_offset_s": float(getattr(self.body, "_time_offset", 0.0)),
-            # torque-rate limiter memories (body and safety stage 2): the idle hold's last torque
-            "torques": {
-                "body_tau_prev": _floats(getattr(self.body, "_tau_prev", None)),
-                "body_tau_cmd": _floats(getattr(self.body, "_tau_cmd", None)),
-                "stage2_prev": _floats(getattr(getattr(lp, "safety2", None), "_prev", None)),
-                # the force/torque sensing model's state (filter, bias, index into its noise buffer)
-                "sensing_blk": _floats(getattr(getattr(self.body, "sensing", None), "blk", None)),
-            },
-            "nq": int(m.nq),
-            "nbody": int(m.nbody),
-        }
+        last = self.seeds.last if self.seeds is not None else None
+        # the seed keeper's hook ran first (it captures every task): the same record, not a second
+        start = last[1] if last is not None and last[0] == task.uuid else capture_start(lp, self.body)
         with self._lock:
             self._tags += 1
             tag = self._tags
@@ -266,14 +250,22 @@ class Recorder:
             rec.writer = foxglove.open_mcap(str(path), allow_overwrite=True, context=ctx)
             rec.channels = Channels(ctx, self.tap.body_names(), self.tap.body_parents(), qpos=True)
             rec.writer.write_metadata("mios.task", self._task_metadata(task))
+            js = start_json(start)
+            fingerprint = (
+                self.seeds.fingerprint(start["model"])
+                if self.seeds is not None
+                else model_fingerprint(start["model"])
+            )
             rec.writer.write_metadata(
                 "mios.start",
                 {
-                    "state_spec": str(start["state_spec"]),
-                    "state": base64.b64encode(start["state"].astype("<f8").tobytes()).decode(),
-                    "time_s": repr(start["time_s"]),
-                    "time_offset_s": repr(start["time_offset_s"]),
-                    "torques": json.dumps(start["torques"]),
+                    "state_spec": str(js["state_spec"]),
+                    "state": js["state"],
+                    "time_s": repr(js["time_s"]),
+                    "time_offset_s": repr(js["time_offset_s"]),
+                    "torques": json.dumps(js["torques"]),
+                    "gripper": json.dumps(js["gripper"]),
+                    "fingerprint": fingerprint,
                     "nq": str(start["nq"]),
                     "nbody": str(start["nbody"]),
                 },
@@ -287,35 +279,18 @@ class Recorder:
         return rec
 
     def _task_metadata(self, task: Any) -> dict[str, str]:
-        request = [r.to_dict() for r in task.requests]
-        objects: dict[str, Any] = {}
-        for r in task.requests:
-            for name in r.objects.values():
-                try:
-                    objects[name] = self.memory.get_object(name).to_dict()
-                except Exception:
-                    objects[name] = None
-        scene: dict[str, Any] = {}
-        scene_info = getattr(self.body, "scene_info", None)
-        if scene_info is not None:
-            scene = scene_info()
+        md = task_metadata(task, self.body, self.memory)
         return {
             "task_uuid": task.uuid,
             "robot": self.robot,
-            "scene": json.dumps(scene),
-            "request": json.dumps(request),
-            "objects": json.dumps(objects, default=str),
-            "skill_defaults": json.dumps(self._skill_defaults(), default=str),
+            "scene": json.dumps(md["scene"]),
+            "request": json.dumps(md["request"]),
+            "objects": json.dumps(md["objects"], default=str),
+            "skill_defaults": json.dumps(md["skill_defaults"], default=str),
             "mode": str(getattr(self.runner, "mode", "")),
             "dt_s": repr(float(self.body.dt_s)),
             "tf_every": str(TF_EVERY),
         }
-
-    def _skill_defaults(self) -> dict[str, Any]:
-        try:
-            return dict(self.memory.skill_defaults())
-        except Exception:
-            return {}
 
     def _encode(self, rec: _Open, budget: int) -> None:
         ch = rec.channels
@@ -360,10 +335,6 @@ class Recorder:
 
     def _release(self) -> None:
         self.tap.release()
-
-
-def _floats(a: Any) -> list[float] | None:
-    return None if a is None else [float(x) for x in a]
 
 
 def _skill_list(task: Any) -> str:

@@ -1,8 +1,10 @@
-"""``mios render``: an MP4 (or GIF) of a recorded task with MuJoCo's offscreen renderer.
+"""``mios render``: an MP4 (or GIF) of a recorded or finished task with MuJoCo's offscreen renderer.
 
 The scene is rebuilt from the recording (scene, parameters, seed); each video frame sets the
 simulation's ``qpos`` from the nearest ``/mios/qpos`` sample (recorded at 100 Hz) and renders it
-from a fixed camera. Headless machines render with EGL (``MUJOCO_GL=egl``, the default set here
+from a fixed camera. A finished task that was not recorded is re-simulated from the start record
+the daemon kept in memory (:func:`render_task`, :mod:`mios.viz.resim`), its qpos sampled at
+100 Hz the same way. Headless machines render with EGL (``MUJOCO_GL=egl``, the default set here
 when no display is present) or OSMesa.
 """
 
@@ -17,12 +19,22 @@ import numpy as np
 from mios.errors import ValidationError
 from mios.viz.channels import QPOS_TOPIC
 
+QPOS_EVERY = 10  # a re-simulation samples qpos every 10 cycles (100 Hz, as recordings do)
 CAMERA = {"lookat": (0.45, 0.0, 0.2), "distance": 1.5, "azimuth": 150.0, "elevation": -25.0}
 
 
 def _gl_backend() -> None:
     if "MUJOCO_GL" not in os.environ and not os.environ.get("DISPLAY"):
         os.environ["MUJOCO_GL"] = "egl"
+
+
+def _check(out: str | os.PathLike[str], fps: int, width: int, height: int, speed: float) -> Path:
+    if fps <= 0 or not 16 <= width <= 4096 or not 16 <= height <= 4096 or speed <= 0:
+        raise ValidationError("render", "fps > 0, 16 ≤ width, height ≤ 4096 and speed > 0 are required")
+    path = Path(out)
+    if path.suffix.lower() not in (".mp4", ".gif"):
+        raise ValidationError("out", f"unsupported video type {path.suffix!r}", valid=[".mp4", ".gif"])
+    return path
 
 
 def render(
@@ -33,34 +45,77 @@ def render(
     height: int = 480,
     speed: float = 1.0,
 ) -> dict[str, Any]:
-    """Render ``recording`` to ``out`` (.mp4 or .gif); returns ``{path, frames, fps, duration_s}``.
-    ``speed`` > 1 plays faster than robot time."""
-    if fps <= 0 or not 16 <= width <= 4096 or not 16 <= height <= 4096 or speed <= 0:
-        raise ValidationError("render", "fps > 0, 16 ≤ width, height ≤ 4096 and speed > 0 are required")
-    out = Path(out)
-    if out.suffix.lower() not in (".mp4", ".gif"):
-        raise ValidationError("out", f"unsupported video type {out.suffix!r}", valid=[".mp4", ".gif"])
-    _gl_backend()
-    import imageio.v2 as imageio
-    import mujoco
-
+    """Render ``recording`` to ``out`` (.mp4 or .gif); returns ``{path, frames, fps, duration_s,
+    width, height, render_s}``. ``speed`` > 1 plays faster than robot time."""
+    path = _check(out, fps, width, height, speed)
     from mios.viz.reading import load
-    from mios.viz.scene_build import body_for
 
     rec = load(recording, topics=(QPOS_TOPIC,))
     samples = rec.messages.get(QPOS_TOPIC, [])
     if not samples:
         raise ValidationError("recording", f"{recording} has no {QPOS_TOPIC} samples to render")
-    body = body_for(rec.task)
-    model = body.model
+    t = np.array([m.log_time_ns for m in samples]) * 1e-9
+    qpos = np.array([m.data["qpos"] for m in samples])
+    from mios.viz.scene_build import body_for
+
+    return render_qpos(body_for(rec.task).model, t, qpos, path, fps, width, height, speed)
+
+
+def render_task(
+    seed: Any,
+    out: str | os.PathLike[str],
+    fps: int = 30,
+    width: int = 640,
+    height: int = 480,
+    speed: float = 1.0,
+    result: dict[str, Any] | None = None,
+) -> dict[str, Any]:
+    """Re-simulate a task from its start seed (:class:`~mios.viz.seed.StartSeed`, e.g. from the
+    daemon's memory) and render it like a recording; the answer adds ``source: "resimulated"``,
+    ``cycles``, ``success``, ``resim_s``, ``notes`` and, given the daemon's TaskResult,
+    ``agreement`` (:func:`mios.viz.resim.compare_result`)."""
+    import time
+
+    from mios.viz.resim import compare_result, rebuild, resimulate
+
+    path = _check(out, fps, width, height, speed)
+    t0 = time.perf_counter()
+    sim = resimulate(seed, qpos_every=QPOS_EVERY)
+    resim_s = time.perf_counter() - t0
+    if len(sim.qpos_t_s) == 0:
+        raise ValidationError("task_uuid", "the re-simulated task ran no cycle: nothing to render")
+    model = rebuild(seed).model  # a model of its own: the renderer may tune its lights
+    info = render_qpos(model, sim.qpos_t_s, sim.qpos, path, fps, width, height, speed)
+    info |= {"source": "resimulated", "cycles": len(sim.t_s), "success": sim.success,
+             "resim_s": resim_s, "notes": list(sim.notes)}  # fmt: skip
+    if result is not None:
+        info["agreement"] = compare_result(sim, result)
+    return info
+
+
+def render_qpos(
+    model: Any,
+    t: np.ndarray,
+    qpos: np.ndarray,
+    out: Path,
+    fps: int,
+    width: int,
+    height: int,
+    speed: float,
+) -> dict[str, Any]:
+    """Frames of ``qpos`` samples at times ``t`` (s), the nearest sample at or after each frame."""
+    import time
+
+    _gl_backend()
+    import imageio.v2 as imageio
+    import mujoco
+
+    if qpos.shape[1] != model.nq:
+        raise ValidationError("recording", f"qpos has {qpos.shape[1]} values, the rebuilt scene {model.nq}")
     data = mujoco.MjData(model)
     model.vis.headlight.ambient[:] = (0.45, 0.45, 0.45)  # the scenes carry no lights of their own
     model.vis.headlight.diffuse[:] = (0.65, 0.65, 0.65)
     model.vis.headlight.specular[:] = (0.2, 0.2, 0.2)
-    t = np.array([m.log_time_ns for m in samples]) * 1e-9
-    qpos = np.array([m.data["qpos"] for m in samples])
-    if qpos.shape[1] != model.nq:
-        raise ValidationError("recording", f"qpos has {qpos.shape[1]} values, the rebuilt scene {model.nq}")
     n = int(np.floor((t[-1] - t[0]) / speed * fps)) + 1
     cam = mujoco.MjvCamera()
     cam.lookat[:] = CAMERA["lookat"]
@@ -69,6 +124,7 @@ def render(
     kw: dict[str, Any] = {"fps": fps}
     if out.suffix.lower() == ".mp4":
         kw.update(codec="libx264", quality=7, macro_block_size=8)
+    t0 = time.perf_counter()
     with mujoco.Renderer(model, height, width) as renderer, imageio.get_writer(str(out), **kw) as writer:
         for k in range(n):
             tk = t[0] + k * speed / fps
@@ -84,4 +140,5 @@ def render(
         "duration_s": n / fps,
         "width": width,
         "height": height,
+        "render_s": time.perf_counter() - t0,
     }
