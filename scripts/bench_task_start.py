@@ -7,9 +7,11 @@ In one run, on the insertion scene with the peg held (a real ``CoreLoop``, fast 
    (``CoreLoop.step``) as the baseline, interleaved so the VM's slow phases hit both alike;
 2. the engine thread's part (the task's metadata, the scene build's fingerprint, the JSON
    document and ``Memory.put_task_start`` on a RAM memory), off the loop;
-3. the stored document's size.
+3. the stored document's size;
+4. with ``--render``: ``mios render --task``'s path on that seed — the re-simulation (cycles/s,
+   × the task's robot time) and the rendering (frames/s at 640×480, EGL, H.264).
 
-Usage: python scripts/bench_task_start.py [--n 2000]
+Usage: python scripts/bench_task_start.py [--n 2000] [--render]
 """
 
 from __future__ import annotations
@@ -48,6 +50,7 @@ class _Engine:  # what StartSeeds needs of the task engine for this measurement
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--n", type=int, default=2000)
+    ap.add_argument("--render", action="store_true")
     args = ap.parse_args()
     body = MujocoBody("insertion")
     lp = CoreLoop(body)
@@ -92,6 +95,29 @@ def main() -> None:
         f"({out['cycle_us_median']:.1f} µs); engine thread: {out['engine_thread_us_median']:.0f} µs; "
         f"document {size / 1024:.1f} kB"
     )
+    if args.render:
+        import tempfile
+
+        from mios.viz.render import render_task
+        from mios.viz.seed import StartSeed
+
+        seed = StartSeed.from_document(seeds.document(task, start))
+        with tempfile.TemporaryDirectory() as tmp:
+            info = render_task(seed, Path(tmp) / "task.mp4")
+        robot_s = info["cycles"] * body.dt_s
+        out |= {
+            "resim_cycles_per_s": info["cycles"] / info["resim_s"],
+            "resim_x_robot_time": robot_s / info["resim_s"],
+            "render_frames_per_s": info["frames"] / info["render_s"],
+            "render_x_video_time": info["duration_s"] / info["render_s"],
+            "frames": info["frames"],
+        }
+        print(
+            f"render --task: re-simulation {out['resim_cycles_per_s']:.0f} cycles/s "
+            f"({out['resim_x_robot_time']:.2f}× robot time), rendering {out['render_frames_per_s']:.0f} "
+            f"frames/s at 640×480 ({out['render_x_video_time']:.2f}× the video's length), "
+            f"{info['frames']} frames"
+        )
     print(json.dumps(out))
 
 

@@ -44,9 +44,9 @@ def open_memory(request: pytest.FixtureRequest, tmp_path: Path) -> Iterator[Any]
         uri = request.getfixturevalue("mongo_server").uri(f"t_{uuid.uuid4().hex[:12]}")
     opened: list[Memory] = []
 
-    def make() -> Memory:
+    def make(**kw: Any) -> Memory:
         store = SqliteStore(tmp_path / "data", ROBOT) if request.param == "sqlite" else MongoStore(uri, ROBOT)
-        m = Memory(ROBOT, store)
+        m = Memory(ROBOT, store, **kw)
         opened.append(m)
         return m
 
@@ -84,3 +84,18 @@ def test_start_records_are_validated_and_bounded(open_memory: Any) -> None:
     with pytest.raises(ValidationError, match=f"more than {MAX_TASK_START_BYTES}"):
         m.put_task_start(big)
     assert m.get_task_start(big["task_uuid"]) is None  # a refused document changes nothing
+
+
+def test_the_store_keeps_only_the_newest_start_records(open_memory: Any) -> None:
+    m = open_memory(task_starts_kept=5)
+    docs = [start_doc(i) for i in range(8)]
+    for d in docs:
+        m.put_task_start(d)
+    assert m.flush(10)
+    assert m._store is not None and m._store.keys("task_starts") == [d["task_uuid"] for d in docs[3:]]
+    assert m.get_task_start(docs[2]["task_uuid"]) is None  # deleted, in RAM and in the store
+    assert m.get_task_start(docs[3]["task_uuid"]) is not None
+    assert m.close(10).ok
+    m2 = open_memory(task_starts_kept=3)  # a smaller bound: the oldest go at the load
+    assert m2.flush(10)
+    assert m2._store is not None and m2._store.keys("task_starts") == [d["task_uuid"] for d in docs[5:]]

@@ -47,8 +47,9 @@ def finished(tmp_path_factory: pytest.TempPathFactory) -> Iterator[dict]:
             queued = c.call("start_task", {"skills": [MOVE], "queue": True})["task_uuid"]
             c.call("stop_task", {"task_uuid": queued})
             result = c.call("wait_for_task", {"task_uuid": uuid, "timeout": 120})
-            c.call("wait_for_task", {"task_uuid": queued, "timeout": 30})
+            stopped = c.call("wait_for_task", {"task_uuid": queued, "timeout": 30})
         assert result["state"] == "succeeded", result
+        assert stopped["state"] == "stopped" and stopped["started_at"] is None, stopped
         assert not (data / "recordings" / f"{uuid}.mcap").exists()  # not recorded
         yield {"data": data, "uuid": uuid, "queued": queued, "result": result, "tmp": tmp, "daemon": d}
     finally:

@@ -89,6 +89,10 @@ class LongTermStore(Protocol):
 
     def count(self, kind: Kind) -> int: ...
 
+    def keys(self, kind: Kind) -> list[str]:
+        """The keys of this robot's documents of ``kind``, oldest (lowest ``seq``) first."""
+        ...
+
     def max_seq(self) -> int:
         """The largest ``seq`` stored for this robot in any kind (0 when empty)."""
         ...

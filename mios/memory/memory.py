@@ -39,7 +39,8 @@ from mios.memory.documents import (
 from mios.memory.writer import CloseReport, WriteQueue
 
 log = logging.getLogger("mios.memory")
-STARTS_IN_RAM = 64  # task start records kept in RAM (each ~10 kB; older ones are read from the store)
+STARTS_IN_RAM = 64  # task start records kept in RAM (each ~8 kB; older ones are read from the store)
+STARTS_KEPT = 10_000  # task start records kept in the long-term store (the oldest are deleted)
 
 
 class Memory:
@@ -58,6 +59,7 @@ class Memory:
         batch_size: int = 500,
         retry_initial_s: float = 0.05,
         retry_max_s: float = 2.0,
+        task_starts_kept: int = STARTS_KEPT,
     ) -> None:
         self.robot = check_name(robot, "robot")
         if store is not None and store.robot != robot:
@@ -72,6 +74,9 @@ class Memory:
         self._skill_defaults: dict[str, dict[str, Any]] = {}
         self._results: OrderedDict[str, dict[str, Any]] = OrderedDict()  # by seq, ascending
         self._starts: OrderedDict[str, dict[str, Any]] = OrderedDict()  # task start records
+        self._starts_kept = max(1, int(task_starts_kept))
+        # keys of every stored start record, oldest first (loaded with the store): to bound them
+        self._start_keys: OrderedDict[str, None] = OrderedDict()
         self._touched: dict[Kind, set[str]] = {k: set() for k in KEY_FIELD}
         self._results_complete = store is None  # RAM holds every stored result
         self._last_seq = 0
@@ -99,6 +104,8 @@ class Memory:
                 retry_max_s=retry_max_s,
             )
         )
+        with self._lock:
+            self._prune_starts()
 
     # -- loading long-term memory into RAM --------------------------------------------------------
     def _open_and_load(self) -> None:
@@ -113,6 +120,7 @@ class Memory:
         kinds: tuple[Kind, ...] = ("objects", "parameters", "skill_defaults")
         docs = {k: store.load(k) for k in kinds}
         results = store.results(limit=self._cap, newest_first=True)
+        start_keys = store.keys("task_starts")
         total = store.count("results")
         top = store.max_seq()
         with self._lock:
@@ -136,6 +144,11 @@ class Memory:
             merged.sort(key=lambda d: int(d.get("seq", 0)))
             self._results = OrderedDict((d["task_uuid"], d) for d in merged)
             self._results_complete = total <= len(results)
+            fresh = self._start_keys  # written in this session before the load: newer
+            self._start_keys = OrderedDict((k, None) for k in start_keys if k not in fresh)
+            self._start_keys.update(fresh)
+            if hasattr(self, "_queue"):  # a reload after an outage; at start: once the queue exists
+                self._prune_starts()
 
     def _apply_loaded(self, kind: Kind, doc: dict[str, Any]) -> None:
         if kind == "objects":
@@ -347,20 +360,33 @@ class Memory:
     # -- task start records (re-simulation seeds, mios.viz.seed) ---------------------------------
     def put_task_start(self, doc: Mapping[str, Any]) -> None:
         """Store a task's re-simulation seed (one per task; see :func:`validate_task_start`). RAM
-        keeps the newest :data:`STARTS_IN_RAM` (and any not yet durable); the store keeps them all."""
+        keeps the newest :data:`STARTS_IN_RAM` (and any not yet durable), the store the newest
+        ``task_starts_kept`` (default :data:`STARTS_KEPT`; older ones are deleted)."""
         body = validate_task_start(doc)
         with self._lock:
             self._check_open()
             stored, op = self._stamp("task_starts", body)
             self._starts.pop(body["task_uuid"], None)
             self._starts[body["task_uuid"]] = stored
+            self._start_keys.pop(body["task_uuid"], None)
+            self._start_keys[body["task_uuid"]] = None
             self._enqueue(op)
+            self._prune_starts()
             durable = self._queue.durable_seq if self._queue is not None else 2**63
             while len(self._starts) > STARTS_IN_RAM:
                 oldest = next(iter(self._starts.values()))
                 if int(oldest["seq"]) > durable:
                     break
                 self._starts.popitem(last=False)
+
+    def _prune_starts(self) -> None:
+        """Under the lock: delete the oldest start records beyond the bound (queued deletes)."""
+        while len(self._start_keys) > self._starts_kept:
+            key, _ = self._start_keys.popitem(last=False)
+            self._starts.pop(key, None)
+            self._touched["task_starts"].add(key)
+            self._last_seq = seq = max(self._last_seq + 1, time.time_ns() // 1000)
+            self._enqueue(WriteOp("task_starts", key, seq, None) if self._queue is not None else None)
 
     def get_task_start(self, task_uuid: str) -> dict[str, Any] | None:
         """A task's re-simulation seed, from RAM or the long-term store (None: none stored)."""

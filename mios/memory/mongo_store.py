@@ -1,10 +1,11 @@
 """The MongoDB long-term store (pymongo), for a robot fleet sharing one database.
 
 URI ``mongodb://HOST:PORT/DB`` (DB defaults to ``mios``). Collections ``objects``, ``parameters``,
-``skill_defaults`` and ``results`` hold plain documents with ``_id = "<robot>/<key>"``, the fields of
-the document (e.g. ``name``, ``O_T_OB`` as 16 numbers), ``robot``, ``seq`` and ``schema_version``,
-so that ``db.objects.find({robot: "panda"})`` in a MongoDB shell reads naturally. Indexes: unique
-``(robot, <key field>)`` on every collection and unique ``(robot, seq)`` on ``results`` (the order of
+``skill_defaults``, ``results`` and ``task_starts`` (re-simulation seeds, :mod:`mios.viz.seed`) hold
+plain documents with ``_id = "<robot>/<key>"``, the fields of the document (e.g. ``name``,
+``O_T_OB`` as 16 numbers), ``robot``, ``seq`` and ``schema_version``, so that
+``db.objects.find({robot: "panda"})`` in a MongoDB shell reads naturally. Indexes: unique ``(robot,
+<key field>)`` on every collection and unique ``(robot, seq)`` on ``results`` (the order of
 results); ``meta`` holds ``{_id: "schema", schema_version}``. No aggregation pipelines are used.
 """
 
@@ -181,6 +182,15 @@ class MongoStore:
             rng["$lt"] = int(before_seq)
         flt: dict[str, Any] = {"seq": rng} if rng else {}
         return self._find("results", flt, DESCENDING if newest_first else ASCENDING, max(int(limit), 1))
+
+    def keys(self, kind: Kind) -> list[str]:
+        db = self._db()
+        field = KEY_FIELD[kind]
+        try:
+            cur = db[kind].find({"robot": self.robot}, {field: 1, "seq": 1}).sort("seq", ASCENDING)
+            return [str(d[field]) for d in cur]
+        except pymongo.errors.PyMongoError as exc:
+            raise _convert(exc, f"keys {kind}") from exc
 
     def count(self, kind: Kind) -> int:
         db = self._db()

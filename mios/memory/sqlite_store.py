@@ -1,10 +1,11 @@
 """The embedded long-term store: stdlib sqlite3, one JSON document per row, WAL mode.
 
 Layout of ``<data_dir>/memory.sqlite3``: a table per document kind (``objects``, ``parameters``,
-``skill_defaults``, ``results``) with columns ``robot``, ``key``, ``seq`` and ``doc`` (the JSON text
-of the stored document, the same document MongoDB would hold), primary key ``(robot, key)`` and an
-index on ``(robot, seq)``; table ``meta`` holds the database's ``schema_version``. Inspect it with
-``sqlite3 memory.sqlite3 "select json_extract(doc, '$.O_T_OB') from objects"``.
+``skill_defaults``, ``results``, ``task_starts``) with columns ``robot``, ``key``, ``seq`` and
+``doc`` (the JSON text of the stored document, the same document MongoDB would hold), primary key
+``(robot, key)`` and an index on ``(robot, seq)``; table ``meta`` holds the database's
+``schema_version``. Inspect it with ``sqlite3 memory.sqlite3 "select json_extract(doc, '$.O_T_OB')
+from objects"``.
 """
 
 from __future__ import annotations
@@ -165,6 +166,18 @@ class SqliteStore:
             f"SELECT doc FROM results WHERE robot = ? AND seq > ? AND seq < ? ORDER BY seq {order} LIMIT ?",
             (self.robot, lo, hi, int(limit)),
         )
+
+    def keys(self, kind: Kind) -> list[str]:
+        with self._lock:
+            try:
+                rows = (
+                    self._c()
+                    .execute(f"SELECT key FROM {kind} WHERE robot = ? ORDER BY seq", (self.robot,))
+                    .fetchall()
+                )
+            except sqlite3.Error as exc:
+                raise _convert(exc, "keys") from exc
+        return [str(r[0]) for r in rows]
 
     def count(self, kind: Kind) -> int:
         with self._lock:
