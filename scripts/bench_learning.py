@@ -395,7 +395,7 @@ def trust(args: argparse.Namespace, tmp: Path) -> dict[str, Any]:
                         "defaults_validation_success": s["defaults_validation"]["success_rate"],
                         "defaults_validation_time_s": s["defaults_validation"]["mean_time"],
                         "candidates": [
-                            {"label": c["label"], "source": c["source"],
+                            {"label": c["label"], "source": c["source"], "n": c["validation"]["n"],
                              "success_rate": c["validation"]["success_rate"],
                              "mean_time_s": c["validation"]["mean_time"]}
                             for c in s.get("candidates") or []
@@ -412,6 +412,9 @@ def trust(args: argparse.Namespace, tmp: Path) -> dict[str, Any]:
                         "best_trial_cost": None if best_trial is None else best_trial["cost"],
                         "recommended_parameters": rec,
                         "wall_s": s["wall_s"], "validation_wall_s": s.get("validation_wall_s"),
+                        "validation_runs": s.get("validation_runs"),
+                        "best_candidate_source": next((c["source"] for c in s.get("candidates") or []
+                                                       if c["label"] == s.get("best_candidate")), None),
                         "row_wall_s": round(time.monotonic() - t_row, 1),
                     }  # fmt: skip
                     row["validation_error_points"] = 100.0 * abs(

@@ -23,8 +23,11 @@ from services.learning.space import ParameterSpace
 from services.learning.validation import (
     Candidate,
     choose,
+    race,
     run_stats,
+    rungs,
     select_candidates,
+    shrink_candidates,
     validation_plan,
     wilson,
 )
@@ -187,6 +190,61 @@ def test_plan_gives_every_candidate_the_same_fresh_seeds_interleaved() -> None:
     assert not search & set(seeds[0]), "validation seeds are never search-trial seeds"
 
 
+def test_shrunk_candidates_lie_between_the_defaults_and_each_candidate() -> None:
+    space = _space()  # defaults at (0.5, 0.5)
+    far = Candidate("trial 4", "search", space.to_params([0.9, 0.1]), (0.9, 0.1))
+    near = Candidate("cmaes answer", "optimizer", space.to_params([0.51, 0.5]), (0.51, 0.5))
+    out = shrink_candidates([near, far], space, [0.25, 0.5, 0.75])
+    # the answer next to the defaults has no shrunk points (within min_distance of the defaults)
+    assert [c.label for c in out] == ["trial 4 x0.25", "trial 4 x0.5", "trial 4 x0.75"]
+    for c, a in zip(out, [0.25, 0.5, 0.75], strict=True):
+        assert c.source == "shrunk" and c.search == {"from": "trial 4", "alpha": a}
+        assert c.x is not None and np.allclose(c.x, [0.5 + a * 0.4, 0.5 - a * 0.4])
+        assert c.parameters == space.to_params(list(c.x))
+        assert Candidate.from_dict(c.to_dict()) == c
+    with pytest.raises(ValidationError) as exc:
+        shrink_candidates([far], space, [1.0])
+    assert exc.value.field == "shrink"
+
+
+def test_rungs_and_plan_continue_the_same_seed_indices() -> None:
+    assert rungs(20, True) == [5, 10, 20] and rungs(20, False) == [20]
+    assert rungs(3, True) == [3] and rungs(6, True) == [2, 3, 6]
+    cands = [
+        Candidate("defaults", "defaults", {}),
+        *(Candidate(f"c{i}", "search", {"a": i}) for i in range(3)),
+    ]
+    whole = validation_plan(cands, 6, seed=1)
+    first = validation_plan(cands, 2, seed=1)
+    later = validation_plan(cands, 6, seed=1, indices=[0, 2], start=2)
+    assert [p["seed_index"] for p in later] == [2, 2, 3, 3, 4, 4, 5, 5]
+    assert {(p["candidate"], p["seed"]) for p in first + later} <= {
+        (p["candidate"], p["seed"]) for p in whole
+    }
+
+
+def test_race_keeps_the_defaults_and_the_better_half_of_those_that_can_still_win() -> None:
+    d = run_stats(_runs(5, 5, 2.6))
+    stats = [d, run_stats(_runs(5, 5, 2.0)), run_stats(_runs(4, 5, 1.5)), run_stats(_runs(5, 5, 2.2)),
+             run_stats(_runs(5, 5, 2.4)), run_stats(_runs(5, 5, 2.1))]  # fmt: skip
+    # 2 failed more often than the defaults: out however fast; of 1, 3, 4, 5 the faster half
+    assert race(stats, range(6), 0) == [0, 1, 5]
+    assert race(stats, range(6), 0, halve=False) == [0, 1, 3, 4, 5]
+    assert race(stats, [0, 2, 4], 0) == [0, 4]
+    # defaults that failed too: a candidate with as many failures still can win
+    stats[0] = run_stats(_runs(4, 5, 2.6))
+    assert 2 in race(stats, [0, 2], 0)
+    assert race([d], [0], 0) == [0]
+    assert race(stats, range(6), 0, halve=False) == [0, 1, 2, 3, 4, 5]
+
+
+def test_choose_only_counts_candidates_that_ran_every_seed() -> None:
+    defaults = run_stats(_runs(15, 20, 2.7))
+    dropped = run_stats(_runs(5, 5, 1.5))  # Wilson lower bound 0.57 > 0.53, but only 5 seeds
+    assert choose([defaults, dropped], 0) == 0
+    assert choose([defaults, dropped, run_stats(_runs(18, 20, 2.5))], 0) == 2
+
+
 def test_verdicts_physics_first_and_robot_fallback() -> None:
     problem = parse_problem(BASE)
     robot_only = {"state": "succeeded", "success": True, "cost": {"time": 2.0}, "duration": 2.0}
@@ -238,6 +296,10 @@ def test_problem_file_validation_repeats_verdict_learn() -> None:
         "robot",
         ("dX_d",),
     )
+    assert (p.validation_shrink, p.validation_race, q.validation_shrink) == ((0.5, 0.75), True, (0.5, 0.75))
+    r = parse_problem(BASE + "[problem.validation]\nshrink = [0.25]\nrace = false\n")
+    assert (r.validation_shrink, r.validation_race) == ((0.25,), False)
+    assert r.to_dict()["validation"] == {"top_k": 3, "seeds": 20, "shrink": [0.25], "race": False}
     assert parse_problem({"problem": {k: v for k, v in q.to_dict().items() if k != "source"}}).to_dict() == {
         **q.to_dict(),
         "source": "<string>",
@@ -249,6 +311,10 @@ def test_problem_file_validation_repeats_verdict_learn() -> None:
         ('learn = ["a", "a"]', "problem.learn"),
         ("[problem.validation]\nseeds = -1", "problem.validation.seeds"),
         ("[problem.validation]\ntopk = 2", "problem.validation.topk"),
+        ("[problem.validation]\nshrink = [0.5, 1.0]", "problem.validation.shrink[1]"),
+        ("[problem.validation]\nshrink = 0.5", "problem.validation.shrink"),
+        ("[problem.validation]\nshrink = [0.5, 0.5]", "problem.validation.shrink"),
+        ('[problem.validation]\nrace = "yes"', "problem.validation.race"),
     ]:
         with pytest.raises(ValidationError) as exc:
             parse_problem(BASE + extra + "\n")

@@ -5,16 +5,21 @@ correction of the taught hole pose (``dX_offset``) while every reset moves the h
 random offset, so a trial whose correction happened to match its scene's offset is fast, and the
 same correction misses on other scenes. The experiment must end with ``best_source: "defaults"`` or
 with a candidate whose validation beats the defaults'; validation runs stay out of the trials; and
-an agent killed (SIGKILL) during the validation stage loses no run.
+an agent killed (SIGKILL) during the validation stage loses no run. With shrunk candidates and
+racing: candidates that can no longer win stop getting seeds, every run is on the same seed
+indices as the defaults', and a learner stopped in the middle of a rung resumes to the same
+decision without running anything twice.
 """
 
 from __future__ import annotations
 
 import json
+import threading
 import time
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pytest
 
 from services.learning.engine import EngineConfig
@@ -22,8 +27,9 @@ from services.learning.experiment import Experiment, RunOptions
 from services.learning.fleet import Fleet
 from services.learning.problem import parse_problem
 from services.learning.report import write_outputs
+from services.learning.space import ParameterSpace
 from services.learning.store import open_store
-from services.learning.validation import wilson
+from services.learning.validation import race, run_stats, rungs, wilson
 
 LUCKY = """
 [problem]
@@ -39,6 +45,8 @@ offset_xy_max = 0.003
 [problem.validation]
 top_k = 1
 seeds = 4
+shrink = []
+race = false
 [problem.domain]
 dX_offset = [[-0.004, -0.004, 0.0, 0.0, 0.0, 0.0], [0.004, 0.004, 0.0, 0.0, 0.0, 0.0]]
 search_radius_m = [0.0, 0.002]
@@ -113,3 +121,91 @@ def test_lucky_best_trial_is_not_recommended_and_validation_survives_a_killed_ag
     mismatch = sum(t["physics_success"] != t["robot_success"] for t in trials)
     assert summary["verdict"] == "physics" and summary["verdict_mismatch"] == mismatch
     assert len(summary["success_per_episode"]) == 1
+
+
+RACING = LUCKY.replace('name = "lucky_offsets"', 'name = "racing"').replace(
+    "top_k = 1\nseeds = 4\nshrink = []\nrace = false", "top_k = 2\nseeds = 4\nshrink = [0.5]\nrace = true"
+)
+
+
+@pytest.mark.timeout(900)
+def test_racing_shrunk_candidates_and_a_stop_mid_rung_resume_to_the_same_decision(
+    fleet: Fleet, tmp_path: Path
+) -> None:
+    problem = parse_problem(RACING)
+    assert (problem.validation_shrink, problem.validation_race) == ((0.5,), True)
+    store = open_store(str(tmp_path / "learn.sqlite"))
+    stop_event = threading.Event()
+    before: dict[int, dict[str, Any]] = {}
+
+    def on_validation(doc: dict[str, Any], engine: Any) -> None:
+        if doc["seed_index"] >= 1 and not stop_event.is_set():  # in the second rung
+            stop_event.set()
+            before.update({int(r["id"]): dict(r) for r in engine.finished})
+
+    opts = RunOptions(seed=3, prior="none", engine=EngineConfig(agent_wait_s=20))
+    first = Experiment(problem, fleet.urls, store, opts, stop=stop_event, on_validation=on_validation)
+    s1 = first.run()
+    assert stop_event.is_set() and s1["state"] == "interrupted" and s1["validation"] is None
+
+    again = Experiment(problem, fleet.urls, store, opts)
+    summary = again.run()
+    assert summary["state"] == "finished" and summary["trials"] == 8
+    runs = again.validation_runs
+    assert [r["id"] for r in runs] == list(range(len(runs))), "no run lost, none twice"
+    assert len({(r["candidate"], r["seed_index"]) for r in runs}) == len(runs)
+    for r in runs:  # what ran before the stop is kept as it was
+        if r["id"] in before and before[r["id"]]["status"] == "done":
+            assert (r["cost"], r["agent"], r["seed"]) == tuple(
+                before[r["id"]][k] for k in ("cost", "agent", "seed")
+            )
+
+    doc = store.get("experiments", again.key)
+    assert doc is not None
+    plan = doc["validation_plan"]
+    assert plan["rungs"] == rungs(4, True) == [1, 2, 4]
+    cands = plan["candidates"]
+    assert cands[0]["source"] == "defaults" and len(summary["candidates"]) == len(cands)
+    # a shrunk candidate is the midpoint between the defaults and the candidate it came from
+    space = ParameterSpace.from_dict(doc["space"])
+    x_d = space.default_x()
+    by_label = {c["label"]: c for c in cands}
+    shrunk = [c for c in cands if c["source"] == "shrunk"]
+    assert shrunk, "the learned candidates are away from the defaults: their midpoints are validated"
+    for c in shrunk:
+        src = by_label[c["search"]["from"]]
+        assert c["search"]["alpha"] == 0.5
+        assert np.allclose(c["x"], space.clip(x_d + 0.5 * (np.asarray(src["x"]) - x_d)))
+
+    # racing: every candidate ran the first seeds of the defaults' (same scenes), a rung's worth
+    per = {i: sorted(r["seed_index"] for r in runs if r["candidate"] == i) for i in range(len(cands))}
+    assert per[0] == [0, 1, 2, 3]
+    for i, idx in per.items():
+        assert idx == list(range(len(idx))) and len(idx) in (1, 2, 4), (i, idx)
+    seeds = {r["seed_index"]: r["seed"] for r in runs if r["candidate"] == 0}
+    assert all(r["seed"] == seeds[r["seed_index"]] for r in runs)
+    assert summary["validation_runs"] == len(runs) < 4 * len(cands)
+    stats = {c["label"]: c["validation"] for c in summary["candidates"]}
+    assert all(stats[c["label"]]["n"] == len(per[i]) for i, c in enumerate(cands))
+    # who went on after each rung is race()'s verdict on the runs of the seeds before it
+    alive = list(range(len(cands)))
+    for rung, nxt, halve in [(1, 2, False), (2, 4, True)]:
+        st = [
+            run_stats([r for r in runs if r["candidate"] == i and r["seed_index"] < rung])
+            for i in range(len(cands))
+        ]
+        alive = race(st, alive, 0, halve=halve)
+        assert alive == [i for i, idx in per.items() if len(idx) >= nxt], (rung, alive, per)
+    # the recommendation ran every seed and validates no worse than the defaults
+    d, v = summary["defaults_validation"], summary["validation"]
+    assert v["n"] == d["n"] == 4
+    if summary["best_source"] == "learned":
+        assert v["ci95"][0] > d["ci95"][0] or (
+            v["ci95"][0] == d["ci95"][0] and v["mean_cost"] < d["mean_cost"]
+        )
+    else:
+        assert summary["best_parameters"] == {}
+    assert not {r["seed"] for r in runs} & {
+        t["seed"] for t in (again.engine.finished if again.engine else [])
+    }
+    store.close()

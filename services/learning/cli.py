@@ -2,7 +2,8 @@
 
 ``mios-learn run PROBLEM.toml --agents URL[,URL…] [--algorithm A] [--trials N] [--seed S]
 [--population P] [--db URI] [--out DIR] [--prior auto|none] [--experiment NAME] [--fresh]
-[--validation-seeds N] [--validation-top-k K] [--ca FILE]``
+[--validation-seeds N] [--validation-top-k K] [--validation-shrink A,A|none] [--validation-race on|off]
+[--ca FILE]``
     Agent URLs: ``ws://HOST:P/``, ``wss://…``, ``grpc://HOST:P+1``, ``grpcs://…``, and
     ``ray://ADDRESS?agents=N[&scene=S]`` (N simulated daemons on a Ray cluster, see
     :mod:`.ray_agents`); ``--ca`` is the PEM file of the authority that signed TLS daemons' certificates.
@@ -66,6 +67,14 @@ def _parser() -> argparse.ArgumentParser:
     )
     r.add_argument(
         "--validation-top-k", type=int, help="candidates validated besides the defaults (default 3)"
+    )
+    r.add_argument(
+        "--validation-shrink",
+        help="comma-separated a in (0, 1): also validate x_d + a (x_c - x_d) between the defaults and "
+        "each candidate (default: the problem's, 0.5,0.75; 'none': no shrunk candidates)",
+    )
+    r.add_argument(
+        "--validation-race", choices=("on", "off"), help="drop losing candidates early (default: on)"
     )
     r.add_argument("--lease-margin", type=float, default=30.0, help="s of wall time beyond t_max per trial")
     r.add_argument(
@@ -168,6 +177,19 @@ def _agents(text: str) -> list[str]:
     return urls
 
 
+def _shrink(text: str | None) -> tuple[float, ...] | None:
+    if text is None:
+        return None
+    if text.strip().lower() in ("none", ""):
+        return ()
+    try:
+        return tuple(float(v) for v in text.split(","))
+    except ValueError:
+        raise ValidationError(
+            "validation_shrink", f"must be comma-separated numbers in (0, 1) or 'none', got {text!r}"
+        ) from None
+
+
 def cmd_run(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     try:
         problem = load_problem(args.problem)
@@ -176,6 +198,8 @@ def cmd_run(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
             prior=args.prior, experiment=args.experiment, fresh=args.fresh, token=args.token, ca=args.ca,
             engine=EngineConfig(lease_margin_s=args.lease_margin, agent_wait_s=args.agent_wait),
             validation_seeds=args.validation_seeds, validation_top_k=args.validation_top_k,
+            validation_shrink=_shrink(args.validation_shrink),
+            validation_race=None if args.validation_race is None else args.validation_race == "on",
         )  # fmt: skip
         options.check()
         stop = threading.Event()

@@ -54,8 +54,11 @@ from services.learning.validation import (
     Candidate,
     ValidationEngine,
     choose,
+    race,
     run_stats,
+    rungs,
     select_candidates,
+    shrink_candidates,
     validation_plan,
 )
 
@@ -76,6 +79,8 @@ class RunOptions:
     engine: EngineConfig = field(default_factory=EngineConfig)
     validation_seeds: int | None = None  # None: the problem's [problem.validation] seeds
     validation_top_k: int | None = None
+    validation_shrink: tuple[float, ...] | None = None  # None: the problem's; () for none
+    validation_race: bool | None = None
     optimizer_options: Mapping[str, Any] | None = None
 
     def check(self) -> None:
@@ -93,6 +98,10 @@ class RunOptions:
             v = getattr(self, name)
             if v is not None and v < 0:
                 raise ValidationError(name, f"must be >= 0, got {v}")
+        for a in self.validation_shrink or ():
+            if not 0.0 < a < 1.0:
+                raise ValidationError("validation_shrink", f"must be strictly between 0 and 1, got {a}",
+                                      valid="(0, 1)")  # fmt: skip
         if self.prior not in PRIOR_MODES:
             raise ValidationError(
                 "prior", f"must be auto or none, got {self.prior!r}", valid=list(PRIOR_MODES)
@@ -170,6 +179,8 @@ def summarize(
                 for c, st in zip(validation["candidates"], validation["stats"], strict=True)
             ],
             validation_wall_s=validation.get("wall_s"),
+            validation_rungs=validation.get("rungs"),
+            validation_runs=sum(int(st["n"]) for st in validation["stats"]),
         )
     out.update(extra)
     return out
@@ -198,6 +209,10 @@ class Experiment:
         o = self.options
         self.validation_seeds = problem.validation_seeds if o.validation_seeds is None else o.validation_seeds
         self.validation_top_k = problem.validation_top_k if o.validation_top_k is None else o.validation_top_k
+        self.validation_shrink = tuple(
+            problem.validation_shrink if o.validation_shrink is None else o.validation_shrink
+        )
+        self.validation_race = problem.validation_race if o.validation_race is None else o.validation_race
         self.stop = stop or threading.Event()
         self.algorithm = self.options.algorithm or problem.algorithm
         self.seed = problem.seed if self.options.seed is None else self.options.seed
@@ -368,32 +383,53 @@ class Experiment:
     def _validate(
         self, space: ParameterSpace, opt: Optimizer, doc: dict[str, Any], fixed: dict[str, Any]
     ) -> dict[str, Any] | None:
-        """Re-run the top candidates and the defaults on fresh seeds; ``None`` if interrupted."""
+        """Re-run the top candidates (and their shrunk points) and the defaults on fresh seeds, in
+        rungs when racing; ``None`` if interrupted. Which candidates go on after a rung is decided
+        from the stored runs of the seeds before it, so a resumed stage decides the same."""
         assert self.engine is not None
         stored = doc.get("validation_plan")
         if stored is None:
             learned = select_candidates(self.engine.finished, space, opt, self.validation_top_k)
-            cands = [Candidate("defaults", "defaults", {}), *learned]
-            stored = {"candidates": [c.to_dict() for c in cands], "seeds": self.validation_seeds}
+            shrunk = shrink_candidates(learned, space, self.validation_shrink)
+            cands = [Candidate("defaults", "defaults", {}), *learned, *shrunk]
+            stored = {
+                "candidates": [c.to_dict() for c in cands],
+                "seeds": self.validation_seeds,
+                "rungs": rungs(self.validation_seeds, self.validation_race),
+            }
             doc["validation_plan"] = stored
             self.store.put("experiments", self.key, doc)
         cands = [Candidate.from_dict(c) for c in stored["candidates"]]
-        plan = validation_plan(cands, int(stored["seeds"]), self.seed)
-        self.validation_engine = ValidationEngine(
-            self.problem, self.store, self.validation_key, self.clients, plan, config=self.options.engine,
-            stop=self.stop, on_run=self.on_validation, fixed_parameters=fixed,
-        )  # fmt: skip
-        vstats = self.validation_engine.run()
-        if not vstats.completed:
-            return None
-        runs = self.validation_engine.finished
-        stats = [run_stats([r for r in runs if r["candidate"] == i]) for i in range(len(cands))]
+        seeds = int(stored["seeds"])
+        plan: list[dict[str, Any]] = []
+        alive = list(range(len(cands)))
+        start = 0
+        wall = 0.0
+        history: list[dict[str, Any]] = []
+        for k, rung in enumerate(int(r) for r in stored.get("rungs", [seeds])):
+            plan += validation_plan(cands, rung, self.seed, indices=alive, start=start)
+            self.validation_engine = ValidationEngine(
+                self.problem, self.store, self.validation_key, self.clients, plan,
+                config=self.options.engine, stop=self.stop, on_run=self.on_validation,
+                fixed_parameters=fixed,
+            )  # fmt: skip
+            vstats = self.validation_engine.run()
+            wall += vstats.wall_s
+            if not vstats.completed:
+                return None
+            runs = [r for r in self.validation_engine.finished if int(r["seed_index"]) < rung]
+            stats = [run_stats([r for r in runs if r["candidate"] == i]) for i in range(len(cands))]
+            history.append({"seeds": rung, "alive": list(alive)})
+            if rung < seeds:
+                alive = race(stats, alive, 0, halve=k > 0)
+            start = rung
         return {
             "candidates": [c.to_dict() for c in cands],
             "stats": stats,
             "defaults": 0,
             "chosen": choose(stats, 0),
-            "wall_s": round(vstats.wall_s, 3),
+            "wall_s": round(wall, 3),
+            "rungs": history,
         }
 
 

@@ -34,6 +34,7 @@ File layout (extras beyond INTERFACES.md are optional)::
     verdict = "physics"  # or "robot": what judges a trial's success
     learn = ["dX_d"]     # widen the skill's learnable set by these (over the skill's domain)
     [problem.validation] top_k = 3   seeds = 20               # the validation stage
+                         shrink = [0.5, 0.75]  race = true    # shrunk candidates, racing (below)
     [[problem.setup]]  skill = "grab"   objects = { Object = "key" }   # untimed, before each trial
 """
 
@@ -58,7 +59,7 @@ _PROBLEM_KEYS = {
 }  # fmt: skip
 _SETUP_KEYS = {"skill", "objects", "parameters"}
 _FAILURE_KEYS = {"heuristic", "penalty"}
-_VALIDATION_KEYS = {"top_k", "seeds"}
+_VALIDATION_KEYS = {"top_k", "seeds", "shrink", "race"}
 VERDICTS = ("physics", "robot")
 _EMPTY: Mapping[str, Any] = MappingProxyType({})
 
@@ -81,6 +82,9 @@ class LearningProblem:
     taxonomy: str | None = None
     validation_top_k: int = 3
     validation_seeds: int = 20
+    # points x_d + a (x_c - x_d) between the defaults and each learned candidate, validated too
+    validation_shrink: tuple[float, ...] = (0.5, 0.75)
+    validation_race: bool = True  # drop candidates that can no longer win as seeds come in
     repeats: int = 1
     verdict: str = "physics"
     learn: tuple[str, ...] = ()
@@ -104,7 +108,12 @@ class LearningProblem:
             "population": self.population,
             "failure": {"heuristic": self.failure_heuristic, "penalty": self.failure_penalty},
             "taxonomy": self.taxonomy,
-            "validation": {"top_k": self.validation_top_k, "seeds": self.validation_seeds},
+            "validation": {
+                "top_k": self.validation_top_k,
+                "seeds": self.validation_seeds,
+                "shrink": list(self.validation_shrink),
+                "race": self.validation_race,
+            },
             "repeats": self.repeats,
             "verdict": self.verdict,
             "learn": list(self.learn),
@@ -230,12 +239,33 @@ class _Parser:
             taxonomy=None if t.get("taxonomy") is None else self.text(t["taxonomy"], "problem.taxonomy"),
             validation_top_k=self.integer(validation.get("top_k", 3), "problem.validation.top_k", 0),
             validation_seeds=self.integer(validation.get("seeds", 20), "problem.validation.seeds", 0),
+            validation_shrink=self.shrink(validation.get("shrink", [0.5, 0.75])),
+            validation_race=self.boolean(validation.get("race", True), "problem.validation.race"),
             repeats=self.integer(t.get("repeats", 1), "problem.repeats", 1),
             verdict=verdict,
             learn=self.learn(t.get("learn", [])),
             source=self.source,
             setup=self.setup(t.get("setup", [])),
         )
+
+    def shrink(self, value: Any) -> tuple[float, ...]:
+        fld = "problem.validation.shrink"
+        if not isinstance(value, list):
+            self.fail_raise(fld, f"must be a list of numbers in (0, 1), got {value!r}")
+        out = []
+        for i, v in enumerate(value):
+            a = self.number(v, f"{fld}[{i}]")
+            if not 0.0 < a < 1.0:
+                self.fail_raise(f"{fld}[{i}]", f"must be strictly between 0 and 1, got {a}", "(0, 1)")
+            out.append(a)
+        if len(set(out)) != len(out):
+            self.fail_raise(fld, f"lists a value twice: {out}")
+        return tuple(out)
+
+    def boolean(self, value: Any, fld: str) -> bool:
+        if not isinstance(value, bool):
+            self.fail_raise(fld, f"must be true or false, got {value!r}", [True, False])
+        return value
 
     def learn(self, value: Any) -> tuple[str, ...]:
         if not isinstance(value, list):

@@ -139,12 +139,15 @@ def plot_learning_curve(
         labels = []
         for c in cands:
             t = c["validation"]["mean_time"]
-            labels.append(f"{c['label']}\n{'-' if t is None else f'{t:.2f} s'}")
-        ax3.set_xticks(pos, labels, fontsize=8)
+            n_c = c["validation"]["n"]
+            labels.append(f"{c['label']}\n{'-' if t is None else f'{t:.2f} s'} ({n_c})")
+        few = len(cands) <= 5
+        ax3.set_xticks(pos, labels, fontsize=8 if few else 6, rotation=0 if few else 30)
         n = cands[0]["validation"]["n"]
         ax3.set_ylabel("validated success %")
         ax3.set_ylim(0, 105)
-        ax3.set_title(f"validation on {n} fresh seeds (95 % Wilson; recommended in orange)", fontsize=9)
+        ax3.set_title(f"validation on up to {n} fresh seeds (seeds run in brackets; racing drops a "
+                      "candidate early; 95 % Wilson; recommended in orange)", fontsize=8)  # fmt: skip
         ax3.grid(alpha=0.3, axis="y")
     fig.tight_layout()
     fig.savefig(path, dpi=100)

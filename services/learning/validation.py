@@ -18,6 +18,21 @@ Candidates (:func:`select_candidates`), ``top_k`` in all, in this order, each at
    trials around the point (Gaussian kernel, bandwidth ``bandwidth``), so a point is ranked by
    its neighbourhood's results as well as its own lucky or unlucky scene.
 
+Shrunk candidates (:func:`shrink_candidates`, ``[problem.validation] shrink``): for each of
+those and each ``a`` the point ``x_d + a (x_c - x_d)`` on the segment from the defaults ``x_d``
+(the reliable incumbent) to the candidate ``x_c`` (normalised space), source ``"shrunk"``: a fast
+candidate that fails on some scenes often has a point part-way back to the defaults that keeps
+most of the speed and none of the failures; which one, only validation can tell.
+
+Racing (:func:`rungs`, :func:`race`, ``race = true``): the seeds come in rungs (a quarter, half,
+all of ``seeds``; the same seed indices for every candidate). After each rung but the last a
+candidate that failed more often than the defaults so far is dropped (it can only still win if
+the defaults fail later); from the second rung on, of the rest only the better half by
+:func:`choose`'s order goes on (not after the first: on a quarter of the seeds that order is
+mostly speed, and the fastest candidates are the ones that fail on some scenes, so a slower,
+reliable shrunk point must get the seeds to show it). The defaults run every seed. Only
+candidates that ran every seed can be recommended.
+
 Public API
 ----------
 ``wilson(successes, n, z=1.96) -> (lo, hi)`` the Wilson score interval (95 % for z = 1.96).
@@ -25,8 +40,12 @@ Public API
     validation run documents (``mean_time`` over the successful runs, ``None`` without any).
 ``Candidate`` (frozen): ``label, source ("defaults"|"optimizer"|"search"), parameters, x, search``.
 ``select_candidates(trials, space, optimizer, top_k) -> list[Candidate]`` (defaults not included).
-``validation_plan(candidates, seeds, seed) -> list[dict]`` one entry per run (candidate index,
-    parameters, scene seed), candidates interleaved so that every one gets its seeds early.
+``shrink_candidates(candidates, space, alphas, min_distance) -> list[Candidate]`` the shrunk ones.
+``validation_plan(candidates, seeds, seed, indices=None, start=0) -> list[dict]`` one entry per run
+    (candidate index, parameters, scene seed) for seed indices ``start..seeds-1`` of the candidates
+    ``indices`` (default all), candidates interleaved so that every one gets its seeds early.
+``rungs(seeds, race) -> list[int]`` the cumulative seed counts of the rungs.
+``race(stats, alive, defaults_index, halve=True) -> list[int]`` the candidates going on.
 ``choose(stats, defaults_index) -> int`` index of the recommended candidate.
 ``ValidationEngine(problem, store, key, agents, plan, config, stop, on_run)``: ``run()``.
 """
@@ -173,13 +192,74 @@ def select_candidates(
     return out
 
 
-def validation_plan(candidates: Sequence[Candidate], seeds: int, seed: int) -> list[dict[str, Any]]:
-    scene_seeds = [trial_seed(seed, j, stream=VALIDATION_STREAM) for j in range(seeds)]
-    return [
-        {"candidate": c, "label": cand.label, "parameters": dict(cand.parameters), "seed": s, "seed_index": j}
-        for j, s in enumerate(scene_seeds)
-        for c, cand in enumerate(candidates)
-    ]
+def shrink_candidates(
+    candidates: Sequence[Candidate],
+    space: ParameterSpace,
+    alphas: Sequence[float],
+    min_distance: float = 0.02,
+) -> list[Candidate]:
+    """Points on the segment from the defaults to each candidate, ``x_d + a (x_c - x_d)`` for every
+    ``a`` in ``alphas``; each at least ``min_distance`` from the defaults, the candidates and the
+    shrunk points before it (a candidate next to the defaults has no shrunk points)."""
+    for a in alphas:
+        if not 0.0 < float(a) < 1.0:
+            raise ValidationError("shrink", f"must be strictly between 0 and 1, got {a}", valid="(0, 1)")
+    x_d = np.asarray(space.default_x(), dtype=float)
+    taken = [x_d, *(np.asarray(c.x, dtype=float) for c in candidates if c.x is not None)]
+    out: list[Candidate] = []
+    for c in candidates:
+        if c.x is None:
+            continue
+        x_c = np.asarray(c.x, dtype=float)
+        for a in alphas:
+            x = space.clip(x_d + float(a) * (x_c - x_d))
+            if any(np.max(np.abs(x - t)) < min_distance for t in taken):
+                continue
+            taken.append(x)
+            label = f"{c.label} x{float(a):g}"
+            xs = tuple(float(v) for v in x)
+            search = {"from": c.label, "alpha": float(a)}
+            out.append(Candidate(label, "shrunk", space.to_params(x), xs, search))
+    return out
+
+
+def validation_plan(
+    candidates: Sequence[Candidate],
+    seeds: int,
+    seed: int,
+    indices: Sequence[int] | None = None,
+    start: int = 0,
+) -> list[dict[str, Any]]:
+    idx = range(len(candidates)) if indices is None else indices
+    out = []
+    for j in range(start, seeds):
+        s = trial_seed(seed, j, stream=VALIDATION_STREAM)
+        for c in idx:
+            cand = candidates[c]
+            out.append({"candidate": c, "label": cand.label, "parameters": dict(cand.parameters),
+                        "seed": s, "seed_index": j})  # fmt: skip
+    return out
+
+
+def rungs(seeds: int, race: bool) -> list[int]:
+    """Cumulative seeds per rung: ``[ceil(s/4), ceil(s/2), s]`` when racing ``s >= 4`` seeds."""
+    if not race or seeds < 4:
+        return [seeds]
+    return sorted({-(-seeds // 4), -(-seeds // 2), seeds})
+
+
+def race(
+    stats: Sequence[Mapping[str, Any]], alive: Sequence[int], defaults_index: int, halve: bool = True
+) -> list[int]:
+    """The candidates of ``alive`` that go on after a rung (every one ran the same seeds): the
+    defaults, and of the others those that failed no more often than the defaults; with
+    ``halve`` only the better half of them (rounded up) by :func:`choose`'s order."""
+    fails = {i: int(stats[i]["n"]) - int(stats[i]["successes"]) for i in alive}
+    limit = fails[defaults_index]
+    rest = sorted((i for i in alive if i != defaults_index and fails[i] <= limit),
+                  key=lambda i: (_key(stats[i]), i))  # fmt: skip
+    keep = rest[: -(-len(rest) // 2)] if halve else rest
+    return sorted([defaults_index, *keep])
 
 
 def _key(stats: Mapping[str, Any]) -> tuple[float, float]:
@@ -190,8 +270,11 @@ def _key(stats: Mapping[str, Any]) -> tuple[float, float]:
 
 def choose(stats: Sequence[Mapping[str, Any]], defaults_index: int) -> int:
     """The candidate with the highest Wilson lower bound, then the lowest mean cost; the defaults
-    unless a candidate is strictly better than them by that order."""
-    best = min(range(len(stats)), key=lambda i: (_key(stats[i]), i != defaults_index))
+    unless a candidate is strictly better than them by that order. Only candidates that ran as
+    many seeds as the defaults (not dropped by :func:`race`) count."""
+    n = stats[defaults_index]["n"]
+    full = [i for i in range(len(stats)) if stats[i]["n"] == n]
+    best = min(full, key=lambda i: (_key(stats[i]), i != defaults_index))
     return best if _key(stats[best]) < _key(stats[defaults_index]) else defaults_index
 
 
