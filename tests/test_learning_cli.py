@@ -48,7 +48,7 @@ def test_learner_killed_mid_run_resumes_to_exactly_n_trials(fleet: Fleet, tmp_pa
     out = tmp_path / "out"
     args = ["run", str(PROBLEM), "--agents", ",".join(fleet.urls), "--trials", "12", "--seed", "7",
             "--population", "4", "--db", db, "--out", str(out), "--prior", "none",
-            "--validation-seeds", "2", "--validation-top-k", "1"]  # fmt: skip
+            "--validation-seeds", "2", "--validation-top-k", "1", "--validation-shrink", "none"]  # fmt: skip
     proc = subprocess.Popen(
         [sys.executable, "-m", "services.learning.cli", *args],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT,
@@ -158,6 +158,9 @@ def test_bad_domain_and_options_exit_2(fleet: Fleet, tmp_path: Path) -> None:
     assert r.returncode == 2 and "problem.objects.Bottle" in r.stderr, r.stderr
     r = learn("run", str(PROBLEM), "--agents", "http://x", "--db", str(tmp_path / "l.sqlite"))
     assert r.returncode == 2 and "agents" in r.stderr and "ws://HOST:PORT" in r.stderr
+    for bad in ("1.5", "0.5,x"):
+        r = learn("run", str(PROBLEM), "--agents", fleet.urls[0], "--validation-shrink", bad)
+        assert r.returncode == 2 and "validation_shrink" in r.stderr and "(0, 1)" in r.stderr, r.stderr
     r = learn("run", str(tmp_path / "missing.toml"), "--agents", fleet.urls[0])
     assert r.returncode == 2 and "missing.toml" in r.stderr
 

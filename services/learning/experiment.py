@@ -100,7 +100,7 @@ class RunOptions:
                 raise ValidationError(name, f"must be >= 0, got {v}")
         for a in self.validation_shrink or ():
             if not 0.0 < a < 1.0:
-                raise ValidationError("validation_shrink", f"must be strictly between 0 and 1, got {a}",
+                raise ValidationError("validation_shrink", f"must be in (0, 1), exclusive, got {a}",
                                       valid="(0, 1)")  # fmt: skip
         if self.prior not in PRIOR_MODES:
             raise ValidationError(
