@@ -58,6 +58,14 @@ def check_token(expected: str | None, authorization: str | None, query_token: st
     return Tokens(expected).authenticate(authorization, query_token)[1]
 
 
+# The server side of the opening handshake (after TCP and TLS): websockets' default is 10 s, after
+# which the server drops the connection and the client sees "did not receive a valid HTTP
+# response". On a loaded host (a 2-core CI machine running the suite next to a fast-mode robot
+# process) the interface process can be starved that long; the client's own open timeout
+# (``RpcClient(timeout=…)``) is what should bound a slow connect, so the server waits longer.
+HANDSHAKE_TIMEOUT_S = 60.0
+
+
 class WsServer:
     """Serves one :class:`Dispatcher` over websockets."""
 
@@ -86,6 +94,7 @@ class WsServer:
             host,
             port,
             max_size=self.dispatcher.max_message_bytes,
+            open_timeout=HANDSHAKE_TIMEOUT_S,
             process_request=self._process_request,
             compression=None,
             ping_interval=20,
