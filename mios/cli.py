@@ -121,6 +121,9 @@ def _parser() -> argparse.ArgumentParser:
     mem = v.add_mutually_exclusive_group()
     mem.add_argument("--data-dir", help="the daemon's data dir (mios serve --data-dir; default for --name)")
     mem.add_argument("--db", help="the daemon's MongoDB URI (mios serve --db)")
+    mem.add_argument("--url", help="a running daemon (ws://HOST:PORT): ask it where its memory is")
+    v.add_argument("--token", help="for --url; default: env MIOS_TOKEN")
+    v.add_argument("--ca", help="for a wss:// --url: PEM file of the certificate authority")
     v.add_argument(
         "--resimulate", action="store_true", help="re-simulate from memory even when a recording exists"
     )
@@ -173,14 +176,15 @@ def _render(args: argparse.Namespace) -> int:
     if path is None:
         from mios.config import DaemonConfig
         from mios.viz.daemon_parts import default_record_dir
+        from mios.viz.task_source import locate_memory, render_from_memory
 
-        base = args.dir or str(default_record_dir(DaemonConfig(name=args.name, data_dir=args.data_dir)))
+        data_dir, db = args.data_dir, args.db
+        if args.url is not None:  # a running daemon says where its memory is (and knows the task)
+            data_dir, db, _ = locate_memory(args.url, args.task, args.token, args.ca)
+        base = args.dir or str(default_record_dir(DaemonConfig(name=args.name, data_dir=data_dir)))
         path = os.path.join(base, f"{args.task}.mcap")
         if args.resimulate or not os.path.isfile(path):
-            from mios.viz.task_source import render_from_memory
-
-            result = render_from_memory(args.task, args.out, name=args.name, data_dir=args.data_dir,
-                                        db=args.db, **size)  # fmt: skip
+            result = render_from_memory(args.task, args.out, name=args.name, data_dir=data_dir, db=db, **size)
             print(json.dumps(result))
             return 0
     print(json.dumps(render(path, args.out, **size) | {"source": "recording"}))

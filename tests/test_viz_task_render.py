@@ -48,10 +48,16 @@ def finished(tmp_path_factory: pytest.TempPathFactory) -> Iterator[dict]:
             c.call("stop_task", {"task_uuid": queued})
             result = c.call("wait_for_task", {"task_uuid": uuid, "timeout": 120})
             stopped = c.call("wait_for_task", {"task_uuid": queued, "timeout": 30})
+            # a task after the grasp changed: the peg released in the hole, the arm moves away
+            c.call("release_object")
+            after = c.call("start_task", {"skills": [MOVE]})["task_uuid"]
+            after_result = c.call("wait_for_task", {"task_uuid": after, "timeout": 120})
         assert result["state"] == "succeeded", result
         assert stopped["state"] == "stopped" and stopped["started_at"] is None, stopped
         assert not (data / "recordings" / f"{uuid}.mcap").exists()  # not recorded
-        yield {"data": data, "uuid": uuid, "queued": queued, "result": result, "tmp": tmp, "daemon": d}
+        assert after_result["state"] == "succeeded", after_result
+        yield {"data": data, "uuid": uuid, "queued": queued, "result": result, "daemon": d,
+               "after": after, "after_result": after_result}  # fmt: skip
     finally:
         d.close()
 
@@ -103,6 +109,42 @@ def test_the_resimulation_agrees_with_the_stored_result(finished: dict) -> None:
     assert max(agree["metrics"].values()) < 1e-6, agree
     assert max(agree["cost"].values()) < 1e-6, agree
     assert stored["context"]["metrics"]["peg_depth"] > 0.02  # a real insertion, not a trivial one
+
+
+def test_a_task_after_a_release_resimulates_with_the_released_grasp(finished: dict) -> None:
+    from mios.viz.resim import compare_result, resimulate
+    from mios.viz.task_source import load_task
+
+    seed, stored = load_task(finished["after"], NAME, data_dir=str(finished["data"]))
+    assert stored is not None and stored["context"]["metrics"]["object_grasped"] == 0.0
+    assert seed.start["gripper"]["grasped"] is None
+    sim = resimulate(seed)
+    agree = compare_result(sim, stored)
+    assert agree["success"] == (True, True) and agree["duration_s"] < 1e-9, agree
+    # the rebuilt scene starts with the peg in the hand: without the gripper's state restored the
+    # re-run would hold it (object_grasped 1) and compensate its weight
+    assert sim.metrics["object_grasped"] == 0.0
+    assert max(agree["metrics"].values()) < 1e-6, agree
+
+
+def test_render_asks_a_running_daemon_where_its_memory_is(finished: dict, tmp_path: Path) -> None:
+    url = finished["daemon"].urls.ws
+    out = tmp_path / "fast.mp4"
+    cmd = [sys.executable, "-m", "mios.cli", "render", "--task", finished["uuid"], "--url", url,
+           "--name", NAME, "--out", str(out), "--fps", "10", "--speed", "4", "--width", "160",
+           "--height", "120"]  # fmt: skip
+    proc = subprocess.run(
+        cmd, capture_output=True, text=True, timeout=300, env={**os.environ, "MUJOCO_GL": "egl"}
+    )
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    info = json.loads(proc.stdout.strip().splitlines()[-1])
+    duration = finished["result"]["duration"]
+    assert info["source"] == "resimulated"
+    assert info["frames"] == int(np.floor(round((duration - 0.001) / 4 * 10, 6))) + 1
+    unknown = str(uuid_mod.uuid4())
+    cmd[cmd.index(finished["uuid"])] = unknown
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 1 and f"unknown task {unknown!r}" in proc.stderr, proc.stderr
 
 
 def test_unknown_and_never_started_tasks_are_clear_errors(finished: dict, tmp_path: Path) -> None:

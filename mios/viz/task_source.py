@@ -3,7 +3,8 @@
 ``mios render --task UUID`` without a recording reads the daemon's long-term store directly — the
 embedded SQLite file of ``--data-dir`` (default: the daemon's default data dir for ``--name``) or
 the MongoDB of ``--db`` — while the daemon runs or after it stopped (SQLite's WAL lets a reader in
-next to the writer). Nothing is written to the store.
+next to the writer). Nothing is written to the store. With ``--url`` (a running daemon), the
+daemon is asked where its memory is (``get_state``'s ``memory``) and whether it knows the task.
 """
 
 from __future__ import annotations
@@ -16,6 +17,36 @@ from typing import Any
 from mios.errors import ValidationError
 
 WAIT_WRITTEN_S = 2.0  # a task that finished a moment ago: its documents are written between tasks
+
+
+def locate_memory(
+    url: str, task_uuid: str, token: str | None = None, ca: str | None = None
+) -> tuple[str | None, str | None, dict[str, Any]]:
+    """``(data_dir, db, result)`` of a running daemon: where its long-term store is, and the task's
+    result as the daemon answers it (an unknown task is the daemon's own error)."""
+    from mios.interface.client import RpcClient
+
+    with RpcClient(url, token, timeout=30.0, ca=ca) as client:
+        result = client.call("wait_for_task", {"task_uuid": task_uuid, "timeout": 0})
+        memory = client.call("get_state").get("memory") or {}
+    backend, location = memory.get("backend"), str(memory.get("location") or "")
+    if backend == "sqlite":
+        if not os.path.isfile(location):
+            raise ValidationError(
+                "url",
+                f"the daemon at {url} keeps its memory in {location!r} on its own host, not readable "
+                "here: run mios render there, or pass --data-dir / --db",
+            )
+        return str(Path(location).parent), None, result
+    if backend == "mongodb":
+        if ":***@" in location:
+            raise ValidationError(
+                "url", f"the daemon's MongoDB needs credentials ({location}): pass --db with them"
+            )
+        return None, location, result
+    raise ValidationError(
+        "url", f"the daemon at {url} has no long-term memory ({backend or 'ram only'}): nothing is stored"
+    )
 
 
 def open_task_store(name: str, data_dir: str | None = None, db: str | None = None) -> Any:
