@@ -192,3 +192,44 @@ def test_resets_are_deterministic_for_a_seed() -> None:
         run(loop, 0.3)
         out.append((loop.percept.O_F_ext.copy(), loop.body.data.qpos.copy()))
     assert np.array_equal(out[0][0], out[1][0]) and np.array_equal(out[0][1], out[1][1])
+
+
+def test_arm_reading_and_command_are_mujocos_own_arrays() -> None:
+    """The compiled read/command path (mios.body.arm_kernels) against MuJoCo's arrays: q, dq,
+    the commanded torque in ``ctrl``, the true external torque = constraint + applied forces, zero
+    under the brakes; the limiter's rate limit; a non-finite command faults and commands zero."""
+    from mios.body.mujoco_body import TAU_RATE_MAX_NMPS, MujocoBody
+    from mios.body.panda_mjcf import DT_S
+    from mios.types import Percept
+
+    b = MujocoBody("insertion", {"sensor_noise": 0.0})
+    d, p = b.data, Percept()
+    tau = np.array([5.0, -3.0, 2.0, 1.0, 0.5, -0.5, 0.2])
+    for _ in range(30):
+        b.read(p)
+        b.control(tau)
+    b.read(p)
+    np.testing.assert_array_equal(p.q, d.qpos[b._qadr])
+    np.testing.assert_array_equal(p.dq, d.qvel[:7])
+    np.testing.assert_array_equal(p.tau_J, d.ctrl[:7])
+    np.testing.assert_allclose(p.tau_ext, d.qfrc_constraint[:7] + d.qfrc_applied[:7], atol=0)
+    # a push on the hand: its joint torques are part of the reading
+    b.apply_wrench("panda_hand", np.array([0.0, 0.0, -20.0, 0.0, 0.0, 0.0]))
+    b.control(tau)
+    b.read(p)
+    np.testing.assert_allclose(
+        p.tau_ext, d.qfrc_constraint[:7] + d.qfrc_applied[:7] + b._xfrc_tau, atol=1e-12
+    )
+    assert np.abs(b._xfrc_tau).max() > 1.0
+    b.apply_wrench("panda_hand", None)
+    # rate limit: a jump of 50 Nm moves the command by at most TAU_RATE_MAX * dt per step
+    before = d.ctrl[:7].copy()
+    b.control(tau + 50.0)
+    np.testing.assert_allclose(d.ctrl[:7] - before, TAU_RATE_MAX_NMPS * DT_S, atol=1e-12)
+    b.lock_brakes()
+    b.control(tau)
+    b.read(p)
+    assert np.all(d.ctrl[:7] == 0.0) and np.all(p.tau_ext == 0.0)
+    b.unlock_brakes()
+    b.control(np.full(7, np.nan))
+    assert b.error is not None and "non-finite" in b.error and np.all(d.ctrl[:7] == 0.0)

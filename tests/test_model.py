@@ -81,3 +81,33 @@ def test_update_fills_percept_without_allocating_new_arrays(model: PandaModel) -
     assert [id(p.J), id(p.M), id(p.O_T_EE)] == ids
     np.testing.assert_allclose(p.O_dP_EE, p.J @ p.dq)
     np.testing.assert_allclose(p.O_T_EE, model.fk(Q_READY), atol=1e-12)
+
+
+def test_percept_terms_equal_pinocchios_own_getters(model: PandaModel) -> None:
+    """The compiled assembly (views of Pinocchio's data, the frame Jacobian shifted from the joint
+    Jacobians) against Pinocchio's getFrameJacobian, oMf, M, nle and computeGeneralizedGravity."""
+    import pinocchio as pin
+
+    from mios.types import Percept
+
+    ref = model.model.createData()
+    fid = model.ee_frame_id
+    p = Percept()
+    rng = np.random.default_rng(7)
+    for q in random_qs(model, 40, seed=4):
+        dq = rng.normal(0.0, 1.0, 7)
+        p.q[:], p.dq[:] = q, dq
+        model.update_percept(p)
+        pin.computeAllTerms(model.model, ref, q, dq)
+        pin.updateFramePlacement(model.model, ref, fid)
+        J = pin.getFrameJacobian(model.model, ref, fid, pin.LOCAL_WORLD_ALIGNED)
+        g = pin.computeGeneralizedGravity(model.model, model.model.createData(), q)
+        np.testing.assert_allclose(p.J, J, atol=1e-12)
+        np.testing.assert_allclose(p.O_T_EE, ref.oMf[fid].homogeneous, atol=1e-12)
+        np.testing.assert_allclose(p.M, ref.M, atol=1e-12)
+        np.testing.assert_allclose(p.g, g, atol=1e-9)
+        np.testing.assert_allclose(p.c, ref.nle - g, atol=1e-9)
+        np.testing.assert_allclose(p.O_dP_EE, J @ dq, atol=1e-12)
+        model.update(q, dq)  # the model's own arrays: the same terms
+        np.testing.assert_allclose(model.J, p.J, atol=0)
+        np.testing.assert_allclose(model.M, p.M, atol=0)

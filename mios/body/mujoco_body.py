@@ -22,8 +22,8 @@ from typing import Any
 import mujoco
 import numpy as np
 
+from mios.body import arm_kernels, rest
 from mios.body import grasp as grasp_kernels
-from mios.body import rest
 from mios.body import sensing as sensing_kernels
 from mios.body.gripper import SimGripper
 from mios.body.panda_mjcf import BRAKE_PREFIX, DT_S, TCP_SITE, panda_spec
@@ -31,7 +31,6 @@ from mios.body.protocol import GripperStatus
 from mios.body.scenes import make_scene
 from mios.body.scenes.base import all_params, describe_params, resolve_params
 from mios.body.sensing import ForceSensing
-from mios.control import kernels
 from mios.control.command import GripperRequest
 from mios.errors import BodyError
 from mios.model.assets import ARM_JOINTS
@@ -63,6 +62,8 @@ class MujocoBody:
         self._tau_prev = np.zeros(N_JOINTS)
         self._tau_cmd = np.zeros(N_JOINTS)
         self._tau_true = np.zeros(N_JOINTS)
+        self._xfrc_tau = np.zeros(N_JOINTS)  # joint torques of an applied wrench (apply_wrench)
+        self._scratch = Percept()  # readings taken for the body's own use (reset)
         self.sensing = ForceSensing(DT_S)
         self._error: str | None = None
         self._brakes = False
@@ -76,13 +77,10 @@ class MujocoBody:
     def _warm_up_kernels(self) -> None:
         """Load the limit kernels (numba cache) now, on scratch arrays of the real types, so the
         first control() does not pay for it; the simulation is not touched."""
-        d, a, z = self.data, self._qadr[0], np.zeros(N_JOINTS)
-        kernels.torque_limits(z, z.copy(), TAU_RATE_MAX_NMPS * DT_S, TAU_MAX_NM, z.copy())
-        q, dq, ddq = d.qpos[a : a + N_JOINTS].copy(), d.qvel[:N_JOINTS].copy(), d.qacc.copy()
-        kernels.joint_limit_code(q, dq, self._q_lo, self._q_hi, DQ_MAX_RADPS, ddq)
         grasp_kernels.warm_up()
         sensing_kernels.warm_up()
         rest.warm_up()
+        arm_kernels.warm_up()
 
     # --- scene -----------------------------------------------------------------------------------
     def _compile(self) -> None:
@@ -112,6 +110,11 @@ class MujocoBody:
         self._q_hi = self._q_max - Q_LIMIT_MARGIN_RAD
         self._brake_eq = np.array([m.equality(BRAKE_PREFIX + j).id for j in ARM_JOINTS])
         self._site = m.site(TCP_SITE).id
+        # views of this data's arm rows for the kernels (MuJoCo's arrays live as long as the data)
+        a, d = int(self._qadr[0]), self.data
+        self._qpos_arm, self._qvel_arm = d.qpos[a : a + N_JOINTS], d.qvel[:N_JOINTS]
+        self._qfrc_c_arm, self._qfrc_a_arm = d.qfrc_constraint[:N_JOINTS], d.qfrc_applied[:N_JOINTS]
+        self._ctrl_arm = d.ctrl[:N_JOINTS]
         self.gripper_sim = SimGripper(m, self.data, self.scene.graspable)
         self.gripper_sim.compensate_load = self.compensate_load
         self._xfrc_body = -1
@@ -145,7 +148,7 @@ class MujocoBody:
         mujoco.mj_forward(m, d)
         jacp, jacr = np.zeros((3, m.nv)), np.zeros((3, m.nv))
         mujoco.mj_jacSite(m, d, jacp, jacr, self._site)
-        self._true_tau_ext()
+        self._read_arm(self._scratch)  # the true external torque at the start, for the sensor bias
         self.sensing.reset(
             self._params["sensor_noise"], self.seed, np.vstack([jacp, jacr])[:, :N_JOINTS], self._tau_true
         )
@@ -194,15 +197,13 @@ class MujocoBody:
     def error(self) -> str | None:
         return self._error
 
-    def _true_tau_ext(self) -> None:
-        """The external generalised forces on the arm: contacts and payload (constraint forces,
-        minus the brakes' own holding torque) plus forces applied from outside."""
-        d, tau = self.data, self._tau_true
-        np.add(d.qfrc_constraint[:N_JOINTS], d.qfrc_applied[:N_JOINTS], out=tau)
-        if self._brakes:
-            tau[:] = 0.0
-        if self._xfrc_body >= 0:
-            tau += self._xfrc_tau
+    def _read_arm(self, p: Percept) -> None:
+        """q, dq, τ_J into ``p`` and the true external torque: contacts and payload (constraint
+        forces, minus the brakes' own holding torque) plus forces applied from outside."""
+        arm_kernels.read_arm(
+            self._qpos_arm, self._qvel_arm, self._qfrc_c_arm, self._qfrc_a_arm, self._xfrc_tau,
+            self._xfrc_body >= 0, self._brakes, self._tau_cmd, p.q, p.dq, p.tau_J, self._tau_true,
+        )  # fmt: skip
 
     def read(self, p: Percept) -> None:
         self._read(p, at_rest=False)
@@ -212,12 +213,8 @@ class MujocoBody:
         self._read(p, at_rest=True)
 
     def _read(self, p: Percept, at_rest: bool) -> None:
-        d = self.data
-        p.time_s = self._time_offset + d.time
-        p.q[:] = d.qpos[self._qadr]
-        p.dq[:] = d.qvel[self._dadr]
-        p.tau_J[:] = self._tau_cmd
-        self._true_tau_ext()
+        p.time_s = self._time_offset + self.data.time
+        self._read_arm(p)
         if at_rest:
             self.sensing.sample_at_rest(self._tau_true, p.tau_ext)
         else:
@@ -229,25 +226,25 @@ class MujocoBody:
 
     def control(self, tau_d: Vec) -> None:
         d = self.data
-        if (
-            self._error is None
-            and not self._brakes
-            and not kernels.torque_limits(
-                tau_d, self._tau_prev, TAU_RATE_MAX_NMPS * DT_S, TAU_MAX_NM, self._tau_cmd
-            )
+        stopped = self._error is not None or self._brakes
+        rate = TAU_RATE_MAX_NMPS * DT_S
+        if not arm_kernels.command_arm(
+            tau_d, self._tau_prev, rate, TAU_MAX_NM, stopped, self._tau_cmd, self._ctrl_arm
         ):
             self._fault("non-finite joint torque command refused")
-        if self._error is not None or self._brakes:
-            self._tau_cmd[:] = 0.0
-        self._tau_prev[:] = self._tau_cmd
-        d.ctrl[:N_JOINTS] = self._tau_cmd
         self.gripper_sim.step()
         mujoco.mj_step(self.model, d)
         if self._observe is not None:
             self._observe(self.model, d)
-        if self._error is None:
-            self._check_limits()
-        if self._xfrc_body < 0 and not self.gripper_sim.busy and rest.below_speed(d.qvel, rest.REST_SPEED):
+        check = self._error is None
+        after = arm_kernels.after_step(
+            check, self._qpos_arm, self._qvel_arm, self._q_lo, self._q_hi, DQ_MAX_RADPS, d.qacc,
+            d.qvel, rest.REST_SPEED,
+        )  # fmt: skip
+        below = after & 1
+        if after > 1 or after < 0:  # a limit code (only computed while there is no error yet)
+            self._limit_fault((after - below) // 2)
+        if below and self._xfrc_body < 0 and not self.gripper_sim.busy:
             self._rest_steps += 1
         else:
             self._rest_steps = 0
@@ -272,14 +269,9 @@ class MujocoBody:
         if self._observe is not None:
             self._observe(self.model, d)
 
-    def _check_limits(self) -> None:
-        d = self.data
-        a = self._qadr[0]
-        code = kernels.joint_limit_code(
-            d.qpos[a : a + N_JOINTS], d.qvel[:N_JOINTS], self._q_lo, self._q_hi, DQ_MAX_RADPS, d.qacc
-        )
-        if code == 0:
-            return
+    def _limit_fault(self, code: int) -> None:
+        """The fault for a nonzero ``joint_limit_code``."""
+        d, a = self.data, int(self._qadr[0])
         if code == -1:
             self._fault("simulation diverged")
         elif code < 100:

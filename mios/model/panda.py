@@ -14,6 +14,7 @@ import numpy as np
 import pinocchio as pin
 
 from mios.errors import ModelError
+from mios.model import kernels
 from mios.model.assets import ARM_JOINTS, FINGER_JOINTS, FLANGE_FRAME, TCP_FRAME, panda_urdf_path
 from mios.types import N_JOINTS, Percept, Vec
 
@@ -52,28 +53,38 @@ class PandaModel:
         self.M = np.zeros((N_JOINTS, N_JOINTS))  # (7,7)
         self.c = np.zeros(N_JOINTS)  # (7,) C(q, dq) dq
         self.g = np.zeros(N_JOINTS)  # (7,)
+        self.O_dP_EE = np.zeros(6)  # (6,) EE twist
+        # Pinocchio's data arrays, read in place by the kernel (views, fixed for the data's
+        # life: computeAllTerms writes into them; tests compare with Pinocchio's own getters)
+        oMf = self.data.oMf[self.ee_frame_id]  # a reference into data.oMf, not a copy
+        self._R, self._pos = oMf.rotation, oMf.translation
+        self._M, self._nle, self._g, self._J_world = self.data.M, self.data.nle, self.data.g, self.data.J
+        supported = set(self.model.supports[self.model.frames[self.ee_frame_id].parentJoint])
+        self._support = np.array([1 if j in supported else 0 for j in range(1, 1 + N_JOINTS)], np.int8)
+
+    def _evaluate(self, q: Vec, dq: Vec) -> None:
+        m, d = self.model, self.data
+        # M, nle, g (computeAllTerms includes the generalized gravity), the joints' world
+        # Jacobians and placements; then the one frame the percept needs
+        pin.computeAllTerms(m, d, q, dq)
+        pin.updateFramePlacement(m, d, self.ee_frame_id)
 
     def update(self, q: Vec, dq: Vec) -> None:
         """Evaluate FK, Jacobian, M, Coriolis and gravity at (q, dq) into this model's arrays."""
-        m, d = self.model, self.data
-        pin.computeAllTerms(m, d, q, dq)  # M, nle, joint Jacobians, placements
-        pin.updateFramePlacement(m, d, self.ee_frame_id)
-        pin.computeGeneralizedGravity(m, d, q)
-        self.J[...] = pin.getFrameJacobian(m, d, self.ee_frame_id, pin.LOCAL_WORLD_ALIGNED)
-        self.O_T_EE[...] = d.oMf[self.ee_frame_id].homogeneous
-        self.M[...] = d.M  # pinocchio >= 3 returns the full symmetric matrix (checked in tests)
-        np.subtract(d.nle, d.g, out=self.c)
-        self.g[...] = d.g
+        self._evaluate(q, dq)
+        kernels.frame_terms(
+            self._J_world, self._support, self._R, self._pos, self._M, self._nle, self._g, dq,
+            self.O_T_EE, self.J, self.M, self.c, self.g, self.O_dP_EE,
+        )  # fmt: skip
 
     def update_percept(self, p: Percept) -> None:
-        """The input processor's model part: fill Ω's model terms, pose and twist from q, dq."""
-        self.update(p.q, p.dq)
-        p.O_T_EE[...] = self.O_T_EE
-        p.J[...] = self.J
-        p.M[...] = self.M
-        p.c[...] = self.c
-        p.g[...] = self.g
-        np.dot(self.J, p.dq, out=p.O_dP_EE)
+        """The input processor's model part: fill Ω's model terms, pose and twist from q, dq
+        (straight into the percept's arrays; this model's own arrays are left as they were)."""
+        self._evaluate(p.q, p.dq)
+        kernels.frame_terms(
+            self._J_world, self._support, self._R, self._pos, self._M, self._nle, self._g, p.dq,
+            p.O_T_EE, p.J, p.M, p.c, p.g, p.O_dP_EE,
+        )  # fmt: skip
 
     # --- convenience (allocating; not for the 1 kHz path) -------------------------------------
     def fk(self, q: Vec, frame: str = TCP_FRAME) -> Vec:
