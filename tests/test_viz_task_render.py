@@ -43,6 +43,11 @@ def finished(tmp_path_factory: pytest.TempPathFactory) -> Iterator[dict]:
     d = ThreadDaemon(str(data), name=NAME)
     try:
         with RpcClient(d.urls.ws, timeout=120) as c:
+            # stopped by request part-way through its approach, then the scene reset
+            early = c.call("start_task", {"skills": [INSERT]})["task_uuid"]
+            c.call("stop_task", {"task_uuid": early})
+            early_result = c.call("wait_for_task", {"task_uuid": early, "timeout": 60})
+            c.call("reset_scene")
             uuid = c.call("start_task", {"skills": [INSERT]})["task_uuid"]
             queued = c.call("start_task", {"skills": [MOVE], "queue": True})["task_uuid"]
             c.call("stop_task", {"task_uuid": queued})
@@ -56,8 +61,10 @@ def finished(tmp_path_factory: pytest.TempPathFactory) -> Iterator[dict]:
         assert stopped["state"] == "stopped" and stopped["started_at"] is None, stopped
         assert not (data / "recordings" / f"{uuid}.mcap").exists()  # not recorded
         assert after_result["state"] == "succeeded", after_result
+        assert early_result["state"] == "stopped" and early_result["duration"] > 0.0, early_result
         yield {"data": data, "uuid": uuid, "queued": queued, "result": result, "daemon": d,
-               "after": after, "after_result": after_result}  # fmt: skip
+               "after": after, "after_result": after_result, "early": early,
+               "early_result": early_result}  # fmt: skip
     finally:
         d.close()
 
@@ -125,6 +132,19 @@ def test_a_task_after_a_release_resimulates_with_the_released_grasp(finished: di
     # re-run would hold it (object_grasped 1) and compensate its weight
     assert sim.metrics["object_grasped"] == 0.0
     assert max(agree["metrics"].values()) < 1e-6, agree
+
+
+def test_a_stopped_task_renders_up_to_where_it_was_stopped(finished: dict, tmp_path: Path) -> None:
+    stored = finished["early_result"]
+    proc = _render(finished["data"], finished["early"], tmp_path / "early.gif")
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    info = json.loads(proc.stdout.strip().splitlines()[-1])
+    assert info["source"] == "resimulated" and info["success"] is False
+    assert info["cycles"] == round(stored["duration"] * 1000)
+    agree = info["agreement"]
+    assert agree["duration_s"] < 1e-9 and max(agree["metrics"].values()) < 1e-6, agree
+    assert info["frames"] == int(np.floor(round((stored["duration"] - 0.001) * FPS, 6))) + 1
+    assert (tmp_path / "early.gif").stat().st_size > 1000
 
 
 def test_render_asks_a_running_daemon_where_its_memory_is(finished: dict, tmp_path: Path) -> None:

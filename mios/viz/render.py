@@ -73,14 +73,17 @@ def render_task(
     """Re-simulate a task from its start seed (:class:`~mios.viz.seed.StartSeed`, e.g. from the
     daemon's memory) and render it like a recording; the answer adds ``source: "resimulated"``,
     ``cycles``, ``success``, ``resim_s``, ``notes`` and, given the daemon's TaskResult,
-    ``agreement`` (:func:`mios.viz.resim.compare_result`)."""
+    ``agreement`` (:func:`mios.viz.resim.compare_result`). A task the result says was stopped is
+    re-run up to its duration and stopped there."""
     import time
 
     from mios.viz.resim import compare_result, rebuild, resimulate
 
     path = _check(out, fps, width, height, speed)
     t0 = time.perf_counter()
-    sim = resimulate(seed, qpos_every=QPOS_EVERY)
+    stopped = result is not None and result.get("state") == "stopped"
+    # a task stopped by request ends where the daemon stopped it (its result's duration)
+    sim = resimulate(seed, QPOS_EVERY, float(result["duration"]) if result and stopped else None)
     resim_s = time.perf_counter() - t0
     if len(sim.qpos_t_s) == 0:
         raise ValidationError("task_uuid", "the re-simulated task ran no cycle: nothing to render")

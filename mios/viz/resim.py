@@ -93,9 +93,11 @@ def rebuild(seed: Any) -> Any:
     return body
 
 
-def resimulate(source: Any, qpos_every: int = 0) -> Resimulation:
+def resimulate(source: Any, qpos_every: int = 0, stop_after_s: float | None = None) -> Resimulation:
     """Re-run the task of ``source`` (a recording or a start seed) from its start state, cycle by
-    cycle; ``qpos_every`` > 0 also samples the scene's qpos every that many cycles (rendering)."""
+    cycle; ``qpos_every`` > 0 also samples the scene's qpos every that many cycles (rendering);
+    ``stop_after_s`` stops it after that much robot time, as the daemon stopped it (a task that
+    was stopped by request: its TaskResult's ``duration``)."""
     import mujoco
 
     from mios.core.loop import CoreLoop
@@ -135,7 +137,12 @@ def resimulate(source: Any, qpos_every: int = 0) -> Resimulation:
     act = TaskActivity(str(task.get("task_uuid")), skills)
     lp.start_activity(act)
     ts, qs, pts, pqs = [], [], [], []
+    stop_at = MAX_CYCLES if stop_after_s is None else round(stop_after_s / body.dt_s)
     for k in range(MAX_CYCLES):
+        if k >= stop_at:  # between cycles, as the daemon's stop_task does
+            act.stop_requested = True
+            lp.stop_activity("stopped by request")
+            break
         lp.step()
         ts.append(lp.percept.time_s)
         qs.append(lp.percept.q.copy())
@@ -161,7 +168,7 @@ def resimulate(source: Any, qpos_every: int = 0) -> Resimulation:
         records=records,
         # from the start record's time: the daemon started the task with the percept of the cycle
         # before the start state (a fresh loop reads its first percept from that state)
-        duration_s=max(0.0, act.t_end_s - t0) if records else 0.0,
+        duration_s=max(0.0, (act.t_end_s if records else lp.percept.time_s) - t0),
         metrics=metrics,
         notes=notes,
     )
