@@ -43,6 +43,9 @@ class _Engine:  # what StartSeeds needs of the task engine for this measurement
         self.on_task_start: list[object] = []
         self._tasks: dict[str, Task] = {}
 
+    def task(self, task_uuid: str) -> Task | None:
+        return self._tasks.get(task_uuid)
+
     def subscribe(self, _cb: object) -> object:
         return lambda: None
 

@@ -161,6 +161,11 @@ class TaskEngine:
         with self._lock:
             return task.snapshot()
 
+    def task(self, task_uuid: str) -> Task | None:
+        """The engine's own record of a task it still keeps (the newest ``keep_tasks``), or None."""
+        with self._lock:
+            return self._tasks.get(task_uuid)
+
     def subscribe(self, callback: Callable[[TaskEvent], None]) -> Callable[[], None]:
         """Call ``callback(event)`` (on the engine thread) for every task event; returns unsubscribe."""
         return self.events.subscribe(callback)

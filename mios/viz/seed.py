@@ -268,7 +268,7 @@ class StartSeeds:
             pending = self._pending.pop(event.task_uuid, None)
         if pending is None or event.kind != "started":
             return  # refused before it started (no "started" event): nothing ran
-        task = self.engine._tasks.get(event.task_uuid)
+        task = self.engine.task(event.task_uuid)
         if task is None:
             return
         try:
