@@ -54,6 +54,30 @@ def test_cholesky_solve_and_external_wrench() -> None:
         np.testing.assert_allclose(F, -np.linalg.solve(A, J @ tau), atol=1e-9)
 
 
+def test_lambda_diag_is_the_operational_space_inertia() -> None:
+    """diag((J M⁻¹ Jᵀ + reg I)⁻¹) against numpy's LU solve and inverse, on random SPD M and J
+    (also nearly singular J: the regularisation keeps it finite)."""
+    rng = np.random.default_rng(5)
+    L_M, W, A, L_A, e, out = (
+        np.zeros((7, 7)),
+        np.zeros((6, 7)),
+        np.zeros((6, 6)),
+        np.zeros((6, 6)),
+        np.zeros(6),
+        np.zeros(6),
+    )
+    for i in range(20):
+        B = rng.normal(size=(7, 7))
+        M = B @ B.T + 0.1 * np.eye(7)
+        J = rng.normal(size=(6, 7))
+        if i % 5 == 4:
+            J[5] = J[4] * (1 + 1e-9)  # rank deficient
+        kernels.lambda_diag(M, J, 1e-9, L_M, W, A, L_A, e, out)
+        expected = np.diag(np.linalg.inv(J @ np.linalg.solve(M, J.T) + 1e-9 * np.eye(6)))
+        assert np.all(np.isfinite(out))
+        np.testing.assert_allclose(out, expected, rtol=1e-6 if i % 5 == 4 else 1e-10)
+
+
 def test_limit_toward_clips_value_and_rate() -> None:
     cur = np.zeros(4)
     acted = kernels.limit_toward(
@@ -66,3 +90,21 @@ def test_limit_toward_clips_value_and_rate() -> None:
             cur, np.array([5.0, -5.0, 0.05, 0.0]), np.full(4, -1.0), np.full(4, 1.0), np.full(4, 0.1)
         )
     np.testing.assert_allclose(cur, [1.0, -1.0, 0.05, 0.0])
+
+
+def test_command_buffer_offsets_match_the_command_layout() -> None:
+    """The offsets stage 1's kernel uses are where Command keeps each field."""
+    from mios.control.command import Command
+
+    c = Command()
+    for name, off, size in (
+        ("O_T_EE_d", kernels.CMD_T, 16), ("O_dP_EE_d", kernels.CMD_TW, 6), ("K_x", kernels.CMD_GW, 6),
+        ("F_d", kernels.CMD_F_D, 6), ("F_ff", kernels.CMD_F_FF, 6), ("force_axes", kernels.CMD_AXES, 6),
+        ("q_d", kernels.CMD_QD, 7), ("dq_d", kernels.CMD_DQD, 7), ("K_q", kernels.CMD_KQ, 7),
+        ("q_null", kernels.CMD_QNULL, 7),
+    ):  # fmt: skip
+        view = getattr(c, name)
+        assert np.shares_memory(view, c.buffer[off : off + size]) and view.size == size, name
+        view.reshape(-1)[:] = np.arange(size) + off
+        np.testing.assert_array_equal(c.buffer[off : off + size], np.arange(size) + off)
+    assert c.buffer.size == kernels.CMD_SIZE

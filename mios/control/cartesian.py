@@ -44,16 +44,23 @@ class CartesianImpedance:
         self.zeta, self.k_p, self.k_i, self.K_null, self.dt = zeta, k_p_force, k_i_force, K_null, dt_s
         self.integral_limit = integral_limit_N
         self.D_null = 2.0 * math.sqrt(K_null) * 0.5
-        self.tau = np.zeros(N_JOINTS)  # (7,) output
-        self.F = np.zeros(6)  # (6,) commanded wrench on the environment
-        self.e = np.zeros(6)  # (6,) pose error [m, rad]
-        self.edot = np.zeros(6)
-        self.D = np.zeros(6)
-        self.h_i = np.zeros(6)  # force-error integral, eq. 2.6
-        self._lam_diag = np.ones(6)
+        # the state, as views into one buffer (the kernel takes it in one argument)
+        st = self._state = np.zeros(kernels.CART_SIZE)
+        self.tau = st[kernels.CART_TAU : kernels.CART_TAU + N_JOINTS]  # (7,) output
+        self.F = st[kernels.CART_F : kernels.CART_F + 6]  # (6,) commanded wrench on the environment
+        self.e = st[kernels.CART_E : kernels.CART_E + 6]  # (6,) pose error [m, rad]
+        self.edot = st[kernels.CART_EDOT : kernels.CART_EDOT + 6]
+        self.D = st[kernels.CART_D : kernels.CART_D + 6]
+        self.h_i = st[kernels.CART_H : kernels.CART_H + 6]  # force-error integral, eq. 2.6
+        self._lam_diag = st[kernels.CART_LAM : kernels.CART_LAM + 6]
+        self._lam_diag[:] = 1.0
         self._cycle = 0
-        self._tmp7 = np.zeros(N_JOINTS)
-        self._y6 = np.zeros(6)
+        # work arrays of the Λ refresh (kernels.lambda_diag)
+        self._L_M = np.zeros((N_JOINTS, N_JOINTS))
+        self._W = np.zeros((6, N_JOINTS))
+        self._A6 = np.zeros((6, 6))
+        self._L_A = np.zeros((6, 6))
+        self._e6 = np.zeros(6)
 
     def initialize(self, p: Percept) -> None:
         self.h_i[:] = 0.0
@@ -61,18 +68,15 @@ class CartesianImpedance:
         self._cycle = 0  # the refresh phase restarts with the controller (deterministic restarts)
 
     def _update_lambda(self, p: Percept) -> None:
-        Minv_JT = np.linalg.solve(p.M, p.J.T)  # (7,6)
-        Lam_inv = p.J @ Minv_JT  # (6,6)
-        self._lam_diag[:] = np.diag(np.linalg.inv(Lam_inv + 1e-9 * np.eye(6)))  # diagonal of Λ
+        """The diagonal of Λ = (J M⁻¹ Jᵀ + 10⁻⁹ I)⁻¹ (Cholesky factorisations, no allocation)."""
+        kernels.lambda_diag(p.M, p.J, 1e-9, self._L_M, self._W, self._A6, self._L_A, self._e6, self._lam_diag)
 
     def step(self, p: Percept, c: Command) -> Vec:
         if self._cycle % 10 == 0:  # Λ varies slowly with q: refresh at 100 Hz
             self._update_lambda(p)
         self._cycle += 1
-        kernels.cartesian_step(
-            p.O_T_EE, c.O_T_EE_d, p.O_dP_EE, c.O_dP_EE_d, c.K_x, c.force_axes, c.F_d, p.O_F_ext, c.F_ff,
-            self.h_i, self._lam_diag, self.zeta, self.k_p, self.k_i, self.dt, self.integral_limit,
-            p.J, p.JJt_L, p.q, p.dq, c.q_null, self.K_null, self.D_null, p.c,
-            self.e, self.edot, self.D, self.F, self.tau, self._tmp7, self._y6,
+        kernels.cartesian_cycle(
+            p.O_T_EE, p.O_dP_EE, p.O_F_ext, p.J, p.JJt_L, p.q, p.dq, p.c, c.buffer, self._state,
+            self.zeta, self.k_p, self.k_i, self.dt, self.integral_limit, self.K_null, self.D_null,
         )  # fmt: skip
         return self.tau

@@ -109,6 +109,41 @@ def chol_solve(L: np.ndarray, b: np.ndarray, x: np.ndarray) -> None:
 
 
 @nb.njit(**_JIT)
+def lambda_diag(
+    M: np.ndarray,
+    J: np.ndarray,
+    reg: float,
+    L_M: np.ndarray,
+    W: np.ndarray,
+    A: np.ndarray,
+    L_A: np.ndarray,
+    e: np.ndarray,
+    out: np.ndarray,
+) -> None:
+    """out (6,) = diag(Λ) with Λ = (J M⁻¹ Jᵀ + reg·I)⁻¹, the operational-space inertia.
+    Work arrays: L_M (n,n), W (6,n) = (M⁻¹ Jᵀ)ᵀ, A and L_A (6,6), e (6,)."""
+    n = M.shape[0]
+    chol6(M, L_M)  # M is symmetric positive definite
+    for r in range(6):
+        chol_solve(L_M, J[r], W[r])
+    for i in range(6):
+        for j in range(i + 1):
+            s = 0.0
+            for k in range(n):
+                s += J[i, k] * W[j, k]
+            A[i, j] = s
+            A[j, i] = s
+        A[i, i] += reg
+    chol6(A, L_A)
+    for i in range(6):
+        for k in range(6):
+            e[k] = 0.0
+        e[i] = 1.0
+        chol_solve(L_A, e, e)
+        out[i] = e[i]
+
+
+@nb.njit(**_JIT)
 def external_wrench(
     J: np.ndarray, tau_ext: np.ndarray, lam: float, L: np.ndarray, work: np.ndarray, F_out: np.ndarray
 ) -> None:
@@ -207,6 +242,54 @@ def cartesian_step(
             for i in range(6):
                 s += J[i, k] * y6[i]
             tau[k] += t0[k] - s
+
+
+# a CartesianImpedance's state buffer: [h_i, Λ diag, e, ė, D, F, y6 (6 each), τ, t0 (7 each)]
+CART_H, CART_LAM, CART_E, CART_EDOT, CART_D, CART_F, CART_Y6, CART_TAU, CART_T0, CART_SIZE = (
+    0,
+    6,
+    12,
+    18,
+    24,
+    30,
+    36,
+    42,
+    49,
+    56,
+)
+
+
+@nb.njit(**_JIT)
+def cartesian_cycle(
+    O_T_EE: np.ndarray,
+    dP: np.ndarray,
+    F_ext: np.ndarray,
+    J: np.ndarray,
+    L: np.ndarray,
+    q: np.ndarray,
+    dq: np.ndarray,
+    c_vec: np.ndarray,
+    cmd: np.ndarray,
+    st: np.ndarray,
+    zeta: float,
+    kp: float,
+    ki: float,
+    dt: float,
+    ilim: float,
+    K_null: float,
+    D_null: float,
+) -> None:
+    """``cartesian_step`` on a Command buffer ``cmd`` and the controller's state buffer ``st``
+    (the layouts above): the same law in one call with 10 array arguments instead of 24."""
+    cartesian_step(
+        O_T_EE, cmd[CMD_T : CMD_T + 16].reshape((4, 4)), dP, cmd[CMD_TW : CMD_TW + 6],
+        cmd[CMD_GW : CMD_GW + 6], cmd[CMD_AXES : CMD_AXES + 6], cmd[CMD_F_D : CMD_F_D + 6], F_ext,
+        cmd[CMD_F_FF : CMD_F_FF + 6], st[CART_H : CART_H + 6], st[CART_LAM : CART_LAM + 6], zeta, kp, ki,
+        dt, ilim, J, L, q, dq, cmd[CMD_QNULL : CMD_QNULL + 7], K_null, D_null, c_vec,
+        st[CART_E : CART_E + 6], st[CART_EDOT : CART_EDOT + 6], st[CART_D : CART_D + 6],
+        st[CART_F : CART_F + 6], st[CART_TAU : CART_TAU + 7], st[CART_T0 : CART_T0 + 7],
+        st[CART_Y6 : CART_Y6 + 6],
+    )  # fmt: skip
 
 
 @nb.njit(**_JIT)
@@ -447,3 +530,75 @@ def accumulate_costs(state: np.ndarray, F_ext: np.ndarray, tau_ext: np.ndarray, 
     if dt > 0.0:
         state[2] += f * dt
         state[4] += tau * dt
+
+
+# offsets in a Command's flat buffer (mios.control.command.ARRAY_FIELDS; tested there)
+CMD_T, CMD_TW, CMD_GW, CMD_F_D, CMD_F_FF, CMD_AXES, CMD_QD, CMD_DQD, CMD_KQ, CMD_QNULL, CMD_SIZE = (
+    0,
+    16,
+    22,
+    28,
+    34,
+    40,
+    46,
+    53,
+    60,
+    67,
+    74,
+)
+
+
+@nb.njit(**_JIT)
+def stage1_command(
+    cmd: np.ndarray,
+    out: np.ndarray,
+    O_T_EE: np.ndarray,
+    joint_mode: bool,
+    gw_lo: np.ndarray,
+    gw_hi: np.ndarray,
+    gw_step: np.ndarray,
+    q_lo: np.ndarray,
+    q_hi: np.ndarray,
+    dq_step: np.ndarray,
+    dq_lim: np.ndarray,
+    ws_lo: np.ndarray,
+    ws_hi: np.ndarray,
+    v_max: float,
+    w_max: float,
+    lead_max: float,
+    rot_lead_max: float,
+    wall_zone: float,
+    dt: float,
+    rv: np.ndarray,
+    R_tmp: np.ndarray,
+    d: np.ndarray,
+) -> int:
+    """Safety stage 1 on two Command buffers (``cmd`` in, ``out`` the filtered command): −1 if
+    ``cmd`` holds a non-finite value (``out`` untouched), else 1 if some limit acted, 0 if none.
+    Force axes, nullspace posture and joint stiffness pass; [K_x, F_d, F_ff] are value and rate
+    limited; then the joint set-point (joint mode: limits and rate, twist zero, pose = the EE's)
+    or the Cartesian pose set-point and twist (``stage1_cartesian``)."""
+    if not all_finite(cmd):
+        return -1
+    for i in range(6):
+        out[CMD_AXES + i] = cmd[CMD_AXES + i]
+    for i in range(7):
+        out[CMD_QNULL + i] = cmd[CMD_QNULL + i]
+        out[CMD_KQ + i] = cmd[CMD_KQ + i]
+    acted = limit_toward(out[CMD_GW : CMD_GW + 18], cmd[CMD_GW : CMD_GW + 18], gw_lo, gw_hi, gw_step)
+    if joint_mode:
+        acted |= limit_toward(out[CMD_QD : CMD_QD + 7], cmd[CMD_QD : CMD_QD + 7], q_lo, q_hi, dq_step)
+        for i in range(7):
+            out[CMD_DQD + i] = max(-dq_lim[i], min(dq_lim[i], cmd[CMD_DQD + i]))
+        for i in range(4):
+            for j in range(4):
+                out[CMD_T + 4 * i + j] = O_T_EE[i, j]
+        for i in range(6):
+            out[CMD_TW + i] = 0.0
+    else:
+        acted |= stage1_cartesian(
+            O_T_EE, cmd[CMD_T : CMD_T + 16].reshape((4, 4)), out[CMD_T : CMD_T + 16].reshape((4, 4)),
+            cmd[CMD_TW : CMD_TW + 6], out[CMD_TW : CMD_TW + 6], ws_lo, ws_hi, v_max, w_max, lead_max,
+            rot_lead_max, wall_zone, dt, rv, R_tmp, d,
+        )  # fmt: skip
+    return 1 if acted else 0

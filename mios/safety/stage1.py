@@ -36,6 +36,7 @@ class CommandSafety:
         self.q_lo = q_min + limits.q_margin_rad
         self.q_hi = q_max - limits.q_margin_rad
         self.dq_step = dq_max * limits.dq_max_scale * dt_s
+        self._dq_lim = self.dq_step / dt_s  # joint velocity set-point bound, rad/s
         self.out = Command()  # the filtered command (output, preallocated)
         self._rv = np.zeros(3)
         self._d3 = np.zeros(3)
@@ -61,7 +62,13 @@ class CommandSafety:
     def filter(self, p: Percept, c: Command) -> str | None:
         """Write the limited version of ``c`` into ``self.out``; return a fault reason or None."""
         o, lim = self.out, self.lim
-        if not c.finite():
+        code = kernels.stage1_command(
+            c.buffer, o.buffer, p.O_T_EE, c.mode == JOINT, self._gw_lo, self._gw_hi, self._gw_step,
+            self.q_lo, self.q_hi, self.dq_step, self._dq_lim, self.lo, self.hi, lim.v_max_mps,
+            lim.omega_max_radps, lim.pose_error_max_m, lim.rot_error_max_rad, lim.wall_zone_m, self.dt,
+            self._rv, self._R3, self._d3,
+        )  # fmt: skip
+        if code < 0:
             bad = [n for n in _ARRAYS if not np.isfinite(getattr(c, n)).all()]
             self.last_violation = f"non-finite value in command field {', '.join(bad)}"
             o.hold(p)
@@ -72,24 +79,7 @@ class CommandSafety:
             o.gripper = c.gripper
         if o.stop != c.stop:
             o.stop = c.stop
-        o.force_axes[:] = c.force_axes
-        o.q_null[:] = c.q_null
-        o.K_q[:] = c.K_q
-        # stiffness and wrenches [K_x, F_d, F_ff]: value limits, then rate limits (one slice)
-        acted = kernels.limit_toward(
-            o.gains_and_wrenches, c.gains_and_wrenches, self._gw_lo, self._gw_hi, self._gw_step
-        )
-        if c.mode == JOINT:
-            acted |= kernels.limit_toward(o.q_d, c.q_d, self.q_lo, self.q_hi, self.dq_step)
-            np.clip(c.dq_d, -self.dq_step / self.dt, self.dq_step / self.dt, out=o.dq_d)
-            o.O_T_EE_d[...] = p.O_T_EE
-            o.O_dP_EE_d[:] = 0.0
-        else:
-            acted |= kernels.stage1_cartesian(
-                p.O_T_EE, c.O_T_EE_d, o.O_T_EE_d, c.O_dP_EE_d, o.O_dP_EE_d, self.lo, self.hi,
-                lim.v_max_mps, lim.omega_max_radps, lim.pose_error_max_m, lim.rot_error_max_rad,
-                lim.wall_zone_m, self.dt, self._rv, self._R3, self._d3,
-            )  # fmt: skip
+        acted = code > 0
         if acted:
             self.clamped += 1
         return None
