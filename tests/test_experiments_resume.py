@@ -69,6 +69,8 @@ def test_stopped_then_resumed_equals_uninterrupted(tmp_path: Path) -> None:
     assert doc["cells"] == whole["cells"] and doc["total"] == whole["total"]
     assert doc["progress"]["complete"] and doc["progress"]["cells_done"] == 5
     assert [s["cells_run"] for s in doc["sessions"]] == [2, 2, 1]
+    # each session names the code that ran it (this checkout's commit, '+dirty' if edited)
+    assert all(isinstance(s["code"], str) and len(s["code"]) >= 7 for s in doc["sessions"])
     assert doc["wall_s"] == pytest.approx(sum(s["wall_s"] for s in doc["sessions"]), abs=0.2)
 
     # a complete checkpoint resumes to the same result without running anything

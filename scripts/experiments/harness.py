@@ -56,6 +56,7 @@ import os
 import platform
 import shlex
 import signal
+import subprocess
 import sys
 import tempfile
 import time
@@ -142,6 +143,24 @@ def _until(text: str | None) -> float | None:
     day = now - now % 86400.0
     t = day + int(hh) * 3600 + int(mm) * 60
     return t if t > now else t + 86400.0
+
+
+def _code_version() -> str | None:
+    """The checkout's commit (and '+dirty' with uncommitted changes): which code ran a session."""
+    try:
+        rev = subprocess.run(
+            ["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True, text=True, timeout=10
+        ).stdout.strip()
+        dirty = subprocess.run(
+            ["git", "status", "--porcelain", "--untracked-files=no", "--", "mios", "services", "scripts"],
+            cwd=ROOT,
+            capture_output=True,
+            text=True,
+            timeout=10,
+        ).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return (rev + ("+dirty" if dirty else "")) or None
 
 
 def _load() -> float | None:
@@ -264,6 +283,7 @@ class Harness:
         self.max_cells = getattr(args, "max_cells", None)
         self.until = _until(getattr(args, "until", None))
         self.started_utc = time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
+        self.code = _code_version()
         self.report_only = bool(getattr(args, "report", False))
         if self.report_only and not self.checkpoint.exists():
             raise SystemExit(f"{name}: --report: no checkpoint {self.checkpoint}")
@@ -540,6 +560,7 @@ class Harness:
             "cells_run": self._new,
             "load_1m_end": _load(),
             "stopped": self._stop,
+            "code": self.code,
         }
         if not self.report_only:  # a report leaves the checkpoint to the run that owns it
             self._write_checkpoint(session)
