@@ -30,7 +30,10 @@ from mios.body.mujoco_body import MujocoBody
 from mios.core.loop import CoreLoop
 from mios.core.runner import REALTIME, LoopRunner
 
-ROBOSUITE_OSC_STEP_US = 865.0  # measured on this machine class (DESIGN.md), robosuite 1.5.2 Panda OSC
+# robosuite 1.5.2, Panda `Lift`, OSC at 500 Hz: one env.step covers 2 ms of simulated time and costs
+# ~509 µs median on this machine class (DESIGN.md). Compare per simulated second, not per step.
+ROBOSUITE_OSC_STEP_US = 509.0
+ROBOSUITE_SIM_S_PER_STEP = 0.002
 
 
 def bare_paced_loop(seconds: float, spin_s: float = 0.00005) -> dict[str, float]:
@@ -104,9 +107,10 @@ def main() -> int:
     print(f"  {'bare mj_step':28s} {b50:10.1f} {b99:10.1f}")
     print(f"  {'full mios cycle':28s} {f50:10.1f} {f99:10.1f}")
     print(f"  full / bare mj_step: {f50 / b50:.2f}x; real-time factor {1000.0 / f50:.1f}x")
+    robosuite_rtf = ROBOSUITE_SIM_S_PER_STEP * 1e6 / ROBOSUITE_OSC_STEP_US
     print(
-        f"  vs robosuite Panda OSC step ({ROBOSUITE_OSC_STEP_US:.0f} µs, DESIGN.md):"
-        f" {ROBOSUITE_OSC_STEP_US / f50:.1f}x faster"
+        f"  vs robosuite Panda OSC ({ROBOSUITE_OSC_STEP_US:.0f} µs per 2 ms env.step = {robosuite_rtf:.1f}x"
+        f" real time, DESIGN.md): {1000.0 / f50 / robosuite_rtf:.1f}x faster per simulated second"
     )
 
     floor = bare_paced_loop(args.seconds)
@@ -132,6 +136,7 @@ def main() -> int:
         "bare_mj_step_median_us": round(b50, 1),
         "ratio_full_over_bare": round(f50 / b50, 2),
         "realtime_factor": round(1000.0 / f50, 1),
+        "vs_robosuite_per_sim_second": round(1000.0 / f50 / robosuite_rtf, 1),
         "realtime_jitter": {k: round(v, 1) for k, v in st.items()},
         "realtime_jitter_floor": {k: round(v, 1) for k, v in floor.items()},
     }
