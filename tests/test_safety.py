@@ -100,6 +100,33 @@ def test_torque_stage_limits_value_rate_and_refuses_nan() -> None:
     np.testing.assert_allclose(t.out, 0.0)
 
 
+def test_one_call_stage_2_equals_filter_then_reflex() -> None:
+    """``TorqueSafety.check`` (the cycle's one compiled call) against ``filter`` then ``reflex`` on
+    two instances fed the same seeded random torques, loads and joint positions near the limits."""
+    rng = np.random.default_rng(11)
+    a = TorqueSafety(SafetyLimits(), MODEL.q_min, MODEL.q_max, MODEL.tau_max)
+    b = TorqueSafety(SafetyLimits(), MODEL.q_min, MODEL.q_max, MODEL.tau_max)
+    reasons = set()
+    for i in range(400):
+        p = percept_at(rng.uniform(MODEL.q_min - 0.02, MODEL.q_max + 0.02))
+        p.dq[:] = rng.normal(0, 0.5, 7)
+        p.O_F_ext[:] = rng.normal(0, 40.0, 6)
+        p.tau_ext[:] = rng.normal(0, 8.0, 7)
+        tau = rng.normal(0, 40.0, 7)
+        if i % 50 == 7:
+            tau[3] = math.nan
+        expected = b.filter(p, tau) or b.reflex(p)
+        assert a.check(p, tau) == expected
+        np.testing.assert_array_equal(a.out, b.out)
+        reasons.add((expected or "none").split(":")[0])
+    assert {
+        "none",
+        "cartesian_reflex",
+        "joint_reflex",
+        "non-finite joint torque from the controller pipeline",
+    } <= reasons
+
+
 def test_limits_are_validated() -> None:
     with pytest.raises(ValidationError, match="v_max_mps"):
         SafetyLimits(v_max_mps=-1.0)

@@ -480,6 +480,33 @@ def reflex_code(
 
 
 @nb.njit(**_JIT)
+def stage2_cycle(
+    tau: np.ndarray,
+    q: np.ndarray,
+    dq: np.ndarray,
+    q_min: np.ndarray,
+    q_max: np.ndarray,
+    tau_max: np.ndarray,
+    prev: np.ndarray,
+    step_max: float,
+    zone: float,
+    K_lim: float,
+    D_lim: float,
+    out: np.ndarray,
+    F_ext: np.ndarray,
+    tau_ext: np.ndarray,
+    F_lim: float,
+    M_lim: float,
+    tau_lim: np.ndarray,
+) -> int:
+    """Stage 2 of one cycle in one call: ``stage2_torque`` then ``reflex_code``; −1 if τ was not
+    finite (zero output, no reflex check), else the reflex code (0: fine)."""
+    if not stage2_torque(tau, q, dq, q_min, q_max, tau_max, prev, step_max, zone, K_lim, D_lim, out):
+        return -1
+    return reflex_code(F_ext, tau_ext, F_lim, M_lim, tau_lim)
+
+
+@nb.njit(**_JIT)
 def torque_limits(
     tau_d: np.ndarray, prev: np.ndarray, rate_step: float, tau_max: np.ndarray, out: np.ndarray
 ) -> bool:

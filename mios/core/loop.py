@@ -128,6 +128,7 @@ class CoreLoop:
             tau = self.pipeline.step(p, self.safety1.out)
             self.safety2.filter(p, tau)
             self.safety2.reflex(p)
+            self.safety2.check(p, tau)
         self.safety1.clamped = 0
         self.safety1.last_violation = None
 
@@ -198,7 +199,7 @@ class CoreLoop:
                 self.body.control(self._zero_tau)
                 return
             tau = self.pipeline.step(p, self.safety1.out)
-            reason = self.safety2.filter(p, tau) or self.safety2.reflex(p)
+            reason = self.safety2.check(p, tau)  # filter, then reflexes
             if reason is not None:
                 self.set_fault("reflex" if "reflex" in reason else "invalid_torque", reason)
             self.body.control(self.safety2.out)

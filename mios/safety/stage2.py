@@ -39,12 +39,30 @@ class TorqueSafety:
         )  # fmt: skip
         return None if ok else "non-finite joint torque from the controller pipeline"
 
+    def check(self, p: Percept, tau: Vec) -> str | None:
+        """``filter`` then ``reflex`` (what a cycle does) in one compiled call: the first reason."""
+        lim = self.lim
+        code = kernels.stage2_cycle(
+            tau, p.q, p.dq, self.q_min, self.q_max, self.tau_max, self._prev, self.step_max,
+            lim.joint_limit_zone_rad, lim.joint_limit_K, lim.joint_limit_D, self.out,
+            p.O_F_ext, p.tau_ext, lim.F_reflex_N, lim.M_reflex_Nm, self.tau_reflex,
+        )  # fmt: skip
+        if code == 0:
+            return None
+        if code < 0:
+            return "non-finite joint torque from the controller pipeline"
+        return self._reflex_reason(p, code)
+
     def reflex(self, p: Percept) -> str | None:
         """A collision/contact reflex: the external load exceeds its threshold."""
         lim = self.lim
         code = kernels.reflex_code(p.O_F_ext, p.tau_ext, lim.F_reflex_N, lim.M_reflex_Nm, self.tau_reflex)
         if code == 0:
             return None
+        return self._reflex_reason(p, code)
+
+    def _reflex_reason(self, p: Percept, code: int) -> str:
+        lim = self.lim
         F = p.O_F_ext
         if code == 1:
             return f"cartesian_reflex: external force {math.hypot(*F[:3]):.1f} N exceeds {lim.F_reflex_N} N"
