@@ -58,12 +58,14 @@ ROWS: dict[str, tuple[str, str, dict[str, str], dict[str, Any], list[dict[str, A
         [{"skill": "insertion", "objects": HOLE, "parameters": {}}],
         0.001,
     ),
+    # the set-up plugs it in until the latch clicks: the skill's default 1 mm depth tolerance
+    # stops 0.3 mm short of the click (the insertion row measures that), leaving nothing to pull
     "extraction:ethernet": (
         "extraction",
         "ethernet",
         {"Approach": "hole_approach"},
         {},
-        [{"skill": "insertion", "objects": HOLE, "parameters": {}}],
+        [{"skill": "insertion", "objects": HOLE, "parameters": {"tol_depth_m": 0.0002}}],
         0.001,
     ),
     **{

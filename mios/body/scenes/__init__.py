@@ -6,6 +6,7 @@ from mios.body.scenes.base import Scene
 from mios.body.scenes.battery_case import BatteryCaseScene
 from mios.body.scenes.cables import CablesScene
 from mios.body.scenes.cutting import CuttingScene
+from mios.body.scenes.ethernet import EthernetScene
 from mios.body.scenes.insertion import InsertionScene
 from mios.body.scenes.panel import PanelScene
 from mios.body.scenes.surfaces import ClothSurfaceScene, FoilSurfaceScene, WoodSurfaceScene
@@ -30,6 +31,7 @@ SCENES: dict[str, type] = {
     "tablet": TabletScene,
     "cables": CablesScene,
     "battery_case": BatteryCaseScene,
+    "ethernet": EthernetScene,
 }
 
 
