@@ -79,7 +79,7 @@ def _run(skill: ms.Skill, grasped_in: str, wide_in: str) -> ms.Skill:
     p.O_T_EE[:3, 3] = (0.4, 0.0, 0.3)
     p.O_T_EE[:3, :3] = np.diag([1.0, -1.0, -1.0])
     for k in range(2000):  # settle_s (0.5 s) after the terminal primitive, at most
-        p.time_s = k * 0.001
+        p.time_s, p.tick = k * 0.001, k
         phase = skill.active.name if skill.active is not None else ""
         p.gripper_grasped = phase == grasped_in
         p.gripper_width_m = 0.08 if phase == wide_in else 0.02

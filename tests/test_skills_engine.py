@@ -60,6 +60,7 @@ class Plant:
                 p.O_F_ext[2] = -self.k_env * pen
             p.tau_ext[...] = 0.1 * p.O_F_ext[2]
         p.time_s += DT
+        p.tick += 1
 
 
 def run(skill, plant: Plant, t_limit_s: float = 30.0):

@@ -70,6 +70,7 @@ class MujocoBody:
         self.placement: dict[str, Any] = {}
         self._time_offset = 0.0
         self._rest_steps = 0  # physics steps in a row at rest (mios.body.rest)
+        self._tick = 0  # robot time in control periods: physics steps plus coasted periods
         self.seed = seed
         self.reset(seed, overrides)
         self._warm_up_kernels()
@@ -214,6 +215,8 @@ class MujocoBody:
 
     def _read(self, p: Percept, at_rest: bool) -> None:
         p.time_s = self._time_offset + self.data.time
+        p.tick = self._tick
+        p.period_s = DT_S
         self._read_arm(p)
         if at_rest:
             self.sensing.sample_at_rest(self._tau_true, p.tau_ext)
@@ -234,6 +237,7 @@ class MujocoBody:
             self._fault("non-finite joint torque command refused")
         self.gripper_sim.step()
         mujoco.mj_step(self.model, d)
+        self._tick += 1
         if self._observe is not None:
             self._observe(self.model, d)
         check = self._error is None
@@ -266,6 +270,7 @@ class MujocoBody:
             raise BodyError("coast() called while the scene is not at rest")
         d = self.data
         d.time += periods * DT_S
+        self._tick += periods
         if self._observe is not None:
             self._observe(self.model, d)
 

@@ -29,7 +29,9 @@ class Body(Protocol):
     dt_s: float
 
     def read(self, p: Percept) -> None:
-        """Fill Ω's measured fields (time, q, dq, tau_J, tau_ext, gripper, body_error, brakes)."""
+        """Fill Ω's measured fields (time_s, tick, period_s, q, dq, tau_J, tau_ext, gripper,
+        body_error, brakes). ``tick`` is robot time in control periods (an integer that grows by
+        one per period, by more after missed ones): skills time themselves with it."""
 
     def control(self, tau_d: Vec) -> None:
         """Apply τ_d (7,) Nm for one period (value/rate limited inside, as the robot does)."""
@@ -61,7 +63,7 @@ class CoastingBody(Protocol):
         """The scene is a fixed point of its physics (every velocity ~0, nothing in progress)."""
 
     def coast(self, periods: int) -> None:
-        """Advance robot time by ``periods`` control periods without a physics step."""
+        """Advance robot time (and ``tick``) by ``periods`` control periods without a physics step."""
 
     def read_at_rest(self, p: Percept) -> None:
         """``Body.read`` while coasting (e.g. fresh sensor noise without stepping its filter)."""

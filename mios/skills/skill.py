@@ -23,7 +23,7 @@ abstract ``graph(Ω)`` and ``success_conditions(Ω)`` (and optionally more pre-/
    primitive's ``errors``), C_suc, the transitions, the policies;
 4. at termination: ``heuristic(Ω)`` (only if the graph was built) and the result.
 
-See docs/writing-skills.md. A skill is pure w.r.t. I/O: ``cycle(Ω)`` reads Ω (time = Ω.time_s) and returns
+X
 its preallocated Command. On termination the command is the default PA (hold the pose where the
 arm is) with ``stop = True``, and ``result`` holds the frozen :class:`SkillResult`.
 """
@@ -101,6 +101,8 @@ class Skill(ABC):
         self._visited: list[str] = []
         self._costs = CostAccumulator()
         self._t_start = 0.0
+        self._tick0: int | None = None  # Ω.tick at the first cycle: the skill clock's origin
+        self._t_abs0 = 0.0  # Ω.time_s then (robot time, for the result)
         self._t_terminal_done: float | None = None
         self.given_parameters = frozenset(parameters or ())
         self._validate()
@@ -142,9 +144,19 @@ class Skill(ABC):
     def finished(self) -> bool:
         return self.state in (S1, SE)
 
+    def clock(self, p: Percept) -> float:
+        """The skill's time t, s, that its conditions and policies see: 0 at its first cycle, then
+        the body's control periods since (Ω.tick). Counting periods instead of subtracting robot
+        times keeps t bit-for-bit the same in every run of the skill: a difference of two large
+        float times carries the rounding of their magnitude, and contact dynamics amplify such
+        1e-13 s differences into visibly different trials (measured: 6e-5 rad at a task's end)."""
+        if self._tick0 is None:
+            self._tick0, self._t_abs0 = p.tick, p.time_s
+        return (p.tick - self._tick0) * p.period_s
+
     def initialize(self, p: Percept) -> None:
         """Alg. 2 Initialize: build the graph and the conditions from Ω (at the first cycle)."""
-        t = p.time_s
+        t = self.clock(p)
         self._t_start = t
         self.state = S0
         if not p.skill_input_intact():
@@ -183,7 +195,7 @@ class Skill(ABC):
             first = self._start(p)
             if first is not None:
                 return first
-        t = p.time_s
+        t = self.clock(p)
         if c.gripper is not None:
             c.gripper = None
         prim = self._fast
@@ -277,7 +289,9 @@ class Skill(ABC):
     def _start(self, p: Percept) -> Command | None:
         """s0: initialize, check C_pre and C_err, enter the initial primitive (s0 → s_π).
         Returns the terminating command if the skill cannot start, else None."""
-        t = p.time_s
+        if self._graph is None:
+            self._tick0 = None  # the clock starts now
+        t = self.clock(p)
         if self._graph is None:
             try:
                 self.initialize(p)
@@ -298,7 +312,7 @@ class Skill(ABC):
     def abort(self, p: Percept, reason: str = "stopped by request", code: str = "stopped") -> Command:
         """Stop now (task stop): s_e with the given reason, holding the pose where the arm is."""
         if not self.finished:
-            self._terminate(p, p.time_s, SE, code, reason)
+            self._terminate(p, self.clock(p), SE, code, reason)
         return self.command
 
     def _enter(self, prim: Primitive, p: Percept, t: float) -> None:
@@ -329,8 +343,8 @@ class Skill(ABC):
             cost=costs,
             heuristic=h,
             performance=sum(costs[k] * w for k, w in self.cost_weights.items()),
-            t_start_s=self._t_start,
-            t_end_s=t,
+            t_start_s=self._t_abs0 + self._t_start,  # robot time
+            t_end_s=self._t_abs0 + t,
             primitives=tuple(self._visited),
             parameters=self.params.to_dict(),
         )

@@ -109,7 +109,7 @@ class SynthesizedSkill(Skill):
         return [ProcessCondition_(self, c, f"process_{tag}_{i}") for i, c in enumerate(which)]
 
     def initialize(self, p: Percept) -> None:
-        self._t0 = p.time_s  # the process time t of the conditions starts with the skill
+        self._t0 = self.clock(p)  # the process time t of the conditions starts with the skill (0)
         super().initialize(p)
 
     def preconditions(self, p: Percept) -> list[Condition]:

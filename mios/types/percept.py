@@ -31,7 +31,11 @@ def _z(*shape: int) -> Vec:
 class Percept:
     """Ω, updated in place once per 1 kHz cycle; all arrays are preallocated."""
 
-    time_s: float = 0.0
+    time_s: float = 0.0  # robot time, s (monotonic)
+    # robot time in control periods of ``period_s`` (the body's count, monotonic): a skill's clock
+    # counts these from its start, so it does not depend on how large ``time_s`` has become
+    tick: int = 0
+    period_s: float = 0.001
     q: Vec = field(default_factory=lambda: _z(N_JOINTS))  # (7,) rad
     dq: Vec = field(default_factory=lambda: _z(N_JOINTS))  # (7,) rad/s
     tau_J: Vec = field(default_factory=lambda: _z(N_JOINTS))  # (7,) Nm, last commanded (gravity excl.)
@@ -73,6 +77,8 @@ class Percept:
         """Copy the fields into ``other`` without allocating; ``model_terms=False`` skips M, c, g,
         J and the J Jᵀ factor (a published state needs only the measured part)."""
         other.time_s = self.time_s
+        other.tick = self.tick
+        other.period_s = self.period_s
         for name in _ALL if model_terms else _MEASURED:
             getattr(other, name)[...] = getattr(self, name)
         other.gripper_width_m = self.gripper_width_m
