@@ -48,10 +48,16 @@ WALL_M = 0.015
 APPROACH_CLEARANCE_M = 0.010
 START_HEIGHT_M = 0.05
 DEPTH_SUCCESS = 0.9
+#: the cylinder's chamfer mesh: sides of its rings, and the collar by which it overlaps the cylinder
+CHAMFER_SEGMENTS = 256
+CHAMFER_COLLAR_M = 0.0005
 LATERAL_IN_HOLE_M = 0.01  # the tip within this of the hole axis counts as in the hole
 # near-rigid contacts between the part and the hole (see the module docstring; measured in the
-# README's "round hole" section): time constant 2 steps, impedance 0.99 reached within 0.1 mm
-CONTACT_SOLREF = (0.002, 1.0)
+# README's "round hole" section): time constant 4 steps, impedance 0.99 reached within 0.1 mm.
+# MuJoCo clamps timeconst to ≥ 2 timesteps (its documented stability floor, `refsafe`). At that
+# floor (2 ms here) each step removes the whole penetration, and a peg pressed on the rim
+# chattered with a 4 ms period and force spikes of 40–120 N that tripped f_max on every entry.
+CONTACT_SOLREF = (0.004, 1.0)
 CONTACT_SOLIMP = (0.99, 0.995, 0.0001, 0.5, 2.0)
 GRASP_SOLREF = (0.002, 1.0)
 GRASP_SOLIMP = (0.99, 0.999, 0.001, 0.5, 2.0)
@@ -288,22 +294,30 @@ class CylinderScene(HoleScene):
         g.mass = p["peg_mass"] * (L - ch) / L
         _part_geom(g, p["friction"])
         if ch > 0.0:
-            k = 64
-            ring = [(math.cos(2 * math.pi * i / k), math.sin(2 * math.pi * i / k)) for i in range(k)]
-            # the top ring just inside the cylinder, so the chamfer never sticks out of it
-            rt = r * math.cos(math.pi / k)
-            mesh = frustum_mesh(
-                spec,
-                "peg_chamfer",
-                [(x * (r - ch), y * (r - ch)) for x, y in ring],
-                [(x * rt, y * rt) for x, y in ring],
-                0.0,
-                ch + 1e-4,
+            # The chamfer is one convex mesh: a 45° cone from r − ch at the tip to r at z = ch, then
+            # a collar at r up to z = ch + CHAMFER_COLLAR_M that overlaps the cylinder. Its rings are
+            # polygons *circumscribing* those radii (apothem = radius; corners (1/cos(π/k) − 1)·r ≈
+            # 0.8 µm outside), so the cylinder's sharp bottom edge at (r, ch) is covered everywhere.
+            # A ring inscribed in r left that edge standing out as a flat shoulder r(1 − cos(π/k))
+            # wide (12 µm at k = 64, more than half the 0.02 mm clearance) that rested flat on the
+            # hole's rim: every peg stopped at the end of its chamfer.
+            k = CHAMFER_SEGMENTS
+            sec = 1.0 / math.cos(math.pi / k)
+            ring = [
+                (sec * math.cos(2 * math.pi * i / k), sec * math.sin(2 * math.pi * i / k)) for i in range(k)
+            ]
+            mesh = spec.add_mesh()
+            mesh.name = "peg_chamfer"
+            verts = (
+                [(x * (r - ch), y * (r - ch), 0.0) for x, y in ring]
+                + [(x * r, y * r, ch) for x, y in ring]
+                + [(x * r, y * r, ch + CHAMFER_COLLAR_M) for x, y in ring]
             )
+            mesh.uservert = np.array(verts, dtype=np.float64).ravel()
             c = part.add_geom()
             c.name = "peg_chamfer"
             c.type = mujoco.mjtGeom.mjGEOM_MESH
-            c.meshname = mesh
+            c.meshname = "peg_chamfer"
             c.mass = p["peg_mass"] * ch / L
             _part_geom(c, p["friction"])
 
