@@ -3,7 +3,11 @@
 - a weak grasp lets the peg slip up in the fingers while the robot believes it inserted: the
   robot's verdict and the scene's physics verdict disagree (a firm grasp: both succeed);
 - a misaligned cylinder at the thesis's 0.02 mm clearance, without wiggle, jams: it stops short
-  of the depth with the force at its limit; the aligned one at 0.1 mm reaches the bottom;
+  of the depth with the walls carrying the skill's whole push; the aligned one at 0.1 mm reaches
+  the bottom;
+- at the thesis's 0.02 mm a well-chosen parameter set (slow contact, no wiggle, stiff in rotation)
+  inserts the cylinder to the bottom when the Franka Hand holds it at its continuous 70 N; at
+  40 N the same set lets the peg pivot in the fingers on entry, and the tilted peg wedges;
 - every thesis scene has ``hole``/``hole_approach`` and a physics verdict.
 """
 
@@ -57,18 +61,42 @@ def test_a_weak_grasp_slips_and_the_two_verdicts_disagree() -> None:
 
 def test_a_misaligned_cylinder_jams_at_thesis_clearance_and_an_aligned_one_at_0_1_mm_goes_in() -> None:
     jam = make_loop("cylinder", offset_xy_max=0.0)  # 0.02 mm, the default
-    f_max = 40.0
+    # the skill's axial force on a peg that does not move: K_z · insert_lead + f_push (defaults)
+    f_axial = 500.0 * 0.004 + 3.0
     res = insert(
         jam, seed=0, wiggle_a=NO_WIGGLE, v_contact_mps=0.005, dX_offset=[0, 0, 0, math.radians(1.0), 0, 0]
     )
     m = jam.body.scene_metrics()
     assert res is not None and not res.success
     assert m["peg_depth"] < 0.3 * m["hole_depth"], m  # stopped short, near the rim
-    assert res.cost["contact_force_max"] >= 0.9 * f_max  # pushed to the force limit
+    assert res.cost["contact_force_max"] >= f_axial  # the walls carry all of the push
     free = make_loop("cylinder", offset_xy_max=0.0, clearance=0.0001, grasp_force=70.0)
     insert(free, seed=0, wiggle_a=NO_WIGGLE, v_contact_mps=0.005)
     ph = free.body.scene_physics()
     assert ph is not None and ph["success"], ph
+
+
+CHOSEN = {
+    "v_contact_mps": 0.005,
+    "wiggle_a": NO_WIGGLE,
+    "K_insert": [1000.0, 1000.0, 500.0, 300.0, 300.0, 150.0],
+    "f_push_N": 5.0,
+    "t_max_s": 8.0,
+}
+
+
+def test_thesis_cylinder_goes_in_with_chosen_parameters_and_a_firm_grasp_and_wedges_if_it_pivots() -> None:
+    firm = make_loop("cylinder", grasp_force=70.0)  # 0.02 mm, hole offset up to 1 mm
+    res = insert(firm, seed=1001, **CHOSEN)
+    ph = firm.body.scene_physics()
+    assert ph is not None and ph["success"], ph  # the peg's tip at the bottom of the 35 mm hole
+    assert res is not None and res.success
+    weak = make_loop("cylinder", grasp_force=40.0)
+    res = insert(weak, seed=1001, **CHOSEN)
+    ph = weak.body.scene_physics()
+    assert ph is not None and not ph["success"], ph
+    assert ph["slip_angle_rad"] > 0.003, ph  # it turned in the fingers ...
+    assert 0.0 < ph["peg_depth"] < 0.5 * ph["hole_depth"], ph  # ... and wedged part-way down
 
 
 @pytest.mark.parametrize("scene", ["cylinder", "puzzle", "key"])
