@@ -180,7 +180,10 @@ def _render(args: argparse.Namespace) -> int:
 
         data_dir, db = args.data_dir, args.db
         if args.url is not None:  # a running daemon says where its memory is (and knows the task)
-            data_dir, db, _ = locate_memory(args.url, args.task, args.token, args.ca)
+            from mios.interface.client import RpcClient
+
+            with RpcClient(args.url, args.token, timeout=30.0, ca=args.ca) as client:
+                data_dir, db, _ = locate_memory(args.url, args.task, client)
         base = args.dir or str(default_record_dir(DaemonConfig(name=args.name, data_dir=data_dir)))
         path = os.path.join(base, f"{args.task}.mcap")
         if args.resimulate or not os.path.isfile(path):

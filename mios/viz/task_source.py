@@ -12,23 +12,24 @@ from __future__ import annotations
 import os
 import time
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
 from mios.errors import ValidationError
 
 WAIT_WRITTEN_S = 2.0  # a task that finished a moment ago: its documents are written between tasks
 
 
-def locate_memory(
-    url: str, task_uuid: str, token: str | None = None, ca: str | None = None
-) -> tuple[str | None, str | None, dict[str, Any]]:
-    """``(data_dir, db, result)`` of a running daemon: where its long-term store is, and the task's
-    result as the daemon answers it (an unknown task is the daemon's own error)."""
-    from mios.interface.client import RpcClient
+class _Caller(Protocol):
+    def call(self, method: str, params: dict[str, Any] | None = None) -> Any: ...
 
-    with RpcClient(url, token, timeout=30.0, ca=ca) as client:
-        result = client.call("wait_for_task", {"task_uuid": task_uuid, "timeout": 0})
-        memory = client.call("get_state").get("memory") or {}
+
+def locate_memory(url: str, task_uuid: str, client: _Caller) -> tuple[str | None, str | None, dict[str, Any]]:
+    """``(data_dir, db, result)`` of the running daemon at ``url``, asked through ``client`` (a
+    JSON-RPC client connected to it; the caller owns the connection, so this layer does not
+    depend on the interface's): where its long-term store is, and the task's result as the daemon
+    answers it (an unknown task is the daemon's own error)."""
+    result = client.call("wait_for_task", {"task_uuid": task_uuid, "timeout": 0})
+    memory = client.call("get_state").get("memory") or {}
     backend, location = memory.get("backend"), str(memory.get("location") or "")
     if backend == "sqlite":
         if not os.path.isfile(location):
