@@ -12,6 +12,7 @@ best cost comes within the 90 % confidence half-width of the raw runs' final bes
 (Sec. 2.4.2.5; 5 % of it with a single run). Repetitions: 10 (thesis).
 ``--quick``: tasks cyl10 and key1, 1 repetition x 4 trials, t_max 4 s.
 
+Problems: ``config/problems/cylinder_family/dNN.toml`` and ``key.toml`` (t_max 15 s, 130 trials).
 Tasks: ``cylN`` = scene ``cylinder`` with peg_radius N/2 mm; ``key1``..``key3`` = scene ``key``
 with the default lock, a tighter one without the key's chamfer, and a loose, generously
 chamfered one (the thesis's third key: "inserted at a wide range of angles").
@@ -31,7 +32,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from harness import Harness, cell_seed, common_parser, finite, insertion_problem, partial_note
+from harness import Harness, cell_seed, common_parser, finite, partial_note, task_problem
 
 from mios.body.scenes import SCENES
 from services.learning.metrics import (
@@ -69,6 +70,26 @@ def overrides(task: str) -> dict[str, Any]:
     }
 
 
+def problem_file(task: str, scene: str) -> str | None:
+    """The project's problem for a task on its thesis scene (a stand-in scene: that scene's own)."""
+    if scene != family(task):
+        return None
+    return f"cylinder_family/d{task[3:]}.toml" if family(task) == "cylinder" else "key.toml"
+
+
+def problem_for(task: str, scene: str, t_max: float, trials: int) -> Any:
+    problem, _ = task_problem(
+        f"f412_{task}",
+        scene,
+        t_max,
+        trials,
+        file=problem_file(task, scene),
+        scene_overrides=overrides(task),
+        taxonomy=f"insertion/{family(task)}",
+    )
+    return problem
+
+
 def level(target: str, source: str) -> int:
     if target == source:
         return 0
@@ -99,9 +120,7 @@ def main() -> int:
             for rep in range(reps):
                 cell = f"raw/{task}/{rep}"
                 seed = cell_seed(h.seed, "fig_4_12", task, rep)  # raw and transfer runs share it
-                problem = insertion_problem(
-                    f"f412_{task}", overrides(task), t_max, trials, taxonomy=f"insertion/{family(task)}"
-                )
+                problem = problem_for(task, scene, t_max, trials)
 
                 def learn_raw(
                     cell: str = cell,
@@ -144,13 +163,7 @@ def main() -> int:
                 for rep in range(reps):
                     cell = f"{target}<-{source}/{rep}"
                     seed = cell_seed(h.seed, "fig_4_12", target, rep)
-                    problem = insertion_problem(
-                        f"f412_{target}",
-                        overrides(target),
-                        t_max,
-                        trials,
-                        taxonomy=f"insertion/{family(target)}",
-                    )
+                    problem = problem_for(target, scene, t_max, trials)
 
                     def learn_transfer(
                         cell: str = cell,
@@ -208,6 +221,12 @@ def main() -> int:
                 "population": pop,
                 "t_max_s": t_max,
                 "overrides": {t: overrides(t) for t in order},
+                "problems": {
+                    t: task_problem(
+                        "f", h.scene_for(family(t))[0], t_max, 1, problem_file(t, h.scene_for(family(t))[0])
+                    )[1]
+                    for t in order
+                },
             },
             **matrix,
             "cells": cells,
