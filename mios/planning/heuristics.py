@@ -238,6 +238,8 @@ class CriticalPath:
             self.m_w,
             _low_part(self.nec_out_mask),
             _low_part(self.m_mask),
+            np.zeros(64, dtype=np.int64),  # scratch: owners of parts
+            *kernels.pairing_workspace(len(self.m_mask)),  # scratch: the Hungarian method
         )
         self._scratch = tuple(np.empty(g.n_items, dtype=np.int64) for _ in range(3))
         if compiled:  # load (or compile) the kernel now, outside any timed search

@@ -10,7 +10,9 @@ Every call site of the bound passes the same *table* ``ht`` (built once per grap
 
     ht = (goal, hand_over, n_eff, root_lb, scale,
           act_out, act_in, cost, sneed, nec_out_mask, nec_lb, A, AW, B, BW, m_mask, m_w,
-          nec_low, m_low)
+          nec_low, m_low, owner, wi, wf)
+
+(A, AW, B, BW, owner, wi and wf are scratch: a table serves one search at a time.)
 
 The packed search keeps its states in flat arrays: an open-addressing hash table (state code →
 slot), per-slot g, h, closed flag, parent and step, and a binary heap of (f, g, tie, slot) rows
@@ -27,6 +29,16 @@ import numpy as np
 nb: Any = numba  # numba's decorators are untyped for mypy
 
 _JIT = {"cache": True, "nogil": True, "fastmath": False, "error_model": "numpy"}
+# small helpers on the search's hot path are inlined into their callers, and the hot loop keeps
+# its arrays in plain variables: passing or returning arrays (and tuples of them) costs atomic
+# reference-count updates, which were half of the search's time
+_INLINE = {**_JIT, "inline": "always"}
+
+# the index of a power of two x < 2**63: _DEBRUIJN_INDEX[((x * _DEBRUIJN) >> 58) & 63] (int64 wraps)
+_DEBRUIJN = 0x03F79D71B4CB0A89
+_DEBRUIJN_INDEX = np.zeros(64, dtype=np.int64)
+for _k in range(63):
+    _DEBRUIJN_INDEX[(((1 << _k) * _DEBRUIJN) % (1 << 64)) >> 58] = _k
 
 _EMPTY = -1  # hash-table key of an empty cell (state codes are ≥ 0)
 
@@ -121,7 +133,7 @@ def critical_path_bound(
     per = int(n_eff)
     k = 0
     hp = root_lb
-    owner = _owners(present_mask)
+    owner = _owners_into(present_mask, ht[19])
     for x in range(nec_out_mask.shape[0]):
         om = nec_out_mask[x]
         if owner[nec_low[x]] & om == om:  # applied: a present item holds all of its output's parts
@@ -145,6 +157,7 @@ def pairing_bound(m_mask: np.ndarray, m_w: np.ndarray, m_low: np.ndarray, owner:
     ways to do i and j together (a huge value where they cannot share a step)."""
     r = m_mask.shape[0]
     none = np.empty(0)
+    wi, wf = pairing_workspace(r)
     return pairing_warm(
         m_mask,
         m_w,
@@ -157,7 +170,15 @@ def pairing_bound(m_mask: np.ndarray, m_w: np.ndarray, m_low: np.ndarray, owner:
         np.empty(r),
         np.empty(r),
         np.empty(r, dtype=np.int64),
+        wi,
+        wf,
     )
+
+
+@nb.njit(**_JIT)
+def pairing_workspace(r: int) -> tuple[np.ndarray, np.ndarray]:
+    """Scratch for :func:`pairing_warm` over r actions (so that it allocates nothing)."""
+    return np.zeros((6, r + 1), dtype=np.int64), np.zeros((3, r + 1))
 
 
 @nb.njit(**_JIT)
@@ -173,17 +194,20 @@ def pairing_warm(
     out_u: np.ndarray,  # (R,) this state's duals and matching, same indexing
     out_v: np.ndarray,
     out_p: np.ndarray,
+    wi: np.ndarray,  # scratch (pairing_workspace)
+    wf: np.ndarray,
 ) -> float:
     """:func:`pairing_bound`, optionally warm-started from a predecessor's solution: its duals,
     restricted to the actions still remaining, stay feasible and its matched pairs tight, so only
     the rows whose partner is gone are augmented again (one Hungarian step each)."""
     big = m_mask.shape[0]
-    r = np.empty(big, dtype=np.int64)
-    loc = np.zeros(big, dtype=np.int64)  # global index → 1-based local row/column, 0 = applied
+    r = wi[0]
+    loc = wi[1]  # global index → 1-based local row/column, 0 = applied
     n = 0
     for x in range(big):
         om = m_mask[x]
         out_p[x] = -1
+        loc[x] = 0
         if owner[m_low[x]] & om != om:  # not applied
             r[n] = x
             n += 1
@@ -191,13 +215,19 @@ def pairing_warm(
     if n == 0:
         return 0.0
     inf = np.inf
-    u = np.zeros(n + 1)
-    v = np.zeros(n + 1)
-    p = np.zeros(n + 1, dtype=np.int64)  # p[j]: the row matched to column j (1-based, 0 = none)
-    way = np.zeros(n + 1, dtype=np.int64)
-    minv = np.empty(n + 1)
-    used = np.empty(n + 1, dtype=np.bool_)
-    matched = np.zeros(n + 1, dtype=np.bool_)
+    u = wf[0]
+    v = wf[1]
+    minv = wf[2]
+    p = wi[2]  # p[j]: the row matched to column j (1-based, 0 = none)
+    way = wi[3]
+    used = wi[4]
+    matched = wi[5]
+    for j in range(n + 1):
+        u[j] = 0.0
+        v[j] = 0.0
+        p[j] = 0
+        way[j] = 0
+        matched[j] = 0
     if warm:
         for k in range(1, n + 1):
             x = r[k - 1]
@@ -205,16 +235,17 @@ def pairing_warm(
             v[k] = pv[x]
             if pp[x] >= 0 and loc[pp[x]] > 0:
                 p[k] = loc[pp[x]]
-                matched[p[k]] = True
+                matched[p[k]] = 1
     for i in range(1, n + 1):
         if matched[i]:
             continue
         p[0] = i
         j0 = 0
-        minv[:] = inf
-        used[:] = False
+        for j in range(n + 1):
+            minv[j] = inf
+            used[j] = 0
         while True:
-            used[j0] = True
+            used[j0] = 1
             i0 = p[j0]
             delta = inf
             j1 = 0
@@ -253,11 +284,9 @@ def pairing_warm(
     return total
 
 
-@nb.njit(**_JIT)
+@nb.njit(**_INLINE)
 def _warm_pairing(
-    m_mask: np.ndarray,
-    m_w: np.ndarray,
-    m_low: np.ndarray,
+    ht: Any,
     present_mask: np.ndarray,
     pool: Any,  # (u, v, p) rows of expanded states' solutions
     row: int,  # the parent's row in the pool, -1 = none (start cold)
@@ -266,27 +295,46 @@ def _warm_pairing(
     out_p: np.ndarray,
 ) -> float:
     q = max(row, 0)
-    owner = _owners(present_mask)
+    owner = _owners_into(present_mask, ht[19])
     return pairing_warm(
-        m_mask, m_w, m_low, owner, pool[0][q], pool[1][q], pool[2][q], row >= 0, out_u, out_v, out_p
+        ht[15],
+        ht[16],
+        ht[18],
+        owner,
+        pool[0][q],
+        pool[1][q],
+        pool[2][q],
+        row >= 0,
+        out_u,
+        out_v,
+        out_p,
+        ht[20],
+        ht[21],
     )
 
 
 @nb.njit(**_JIT)
 def _owners(present_mask: np.ndarray) -> np.ndarray:
     """Per part (of at most 63): the part mask of the present item that holds it, else 0."""
-    owner = np.zeros(64, dtype=np.int64)
+    return _owners_into(present_mask, np.empty(64, dtype=np.int64))
+
+
+@nb.njit(**_INLINE)
+def _owners_into(present_mask: np.ndarray, owner: np.ndarray) -> np.ndarray:
+    """:func:`_owners` into ``owner`` (64 int64), which it returns."""
+    for i in range(64):
+        owner[i] = 0
     for y in range(present_mask.shape[0]):
         m = present_mask[y]
-        i = 0
-        while m >> i:
-            if (m >> i) & 1:
-                owner[i] = m
-            i += 1
+        b = m
+        while b:
+            low = b & -b
+            owner[_DEBRUIJN_INDEX[((low * _DEBRUIJN) >> 58) & 63]] = m  # the lowest bit's index
+            b ^= low
     return owner
 
 
-@nb.njit(**_JIT)
+@nb.njit(**_INLINE)
 def _round_up(h: float, scale: float) -> float:
     """Every plan costs a multiple of 1/scale (scale > 0): round h up to the next one."""
     if scale > 0.0:
@@ -294,7 +342,7 @@ def _round_up(h: float, scale: float) -> float:
     return h
 
 
-@nb.njit(**_JIT)
+@nb.njit(**_INLINE)
 def _present_masks(mask: int, part_mask: np.ndarray, out: np.ndarray) -> int:
     """The part masks of the present items into ``out``; returns how many."""
     k = 0
@@ -334,7 +382,7 @@ def state_bound(
 # -- open-addressing hash table: code → slot ---------------------------------------------------
 
 
-@nb.njit(**_JIT)
+@nb.njit(**_INLINE)
 def _hash(code: int) -> int:
     x = code ^ (code >> 31)  # a splitmix-style finaliser (int64 multiplies wrap)
     x *= 0x3F58476D1CE4E5B9
@@ -343,7 +391,7 @@ def _hash(code: int) -> int:
     return x ^ (x >> 32)
 
 
-@nb.njit(**_JIT)
+@nb.njit(**_INLINE)
 def _cell(keys: np.ndarray, code: int) -> int:
     """The cell holding ``code``, or the empty cell where it would go (linear probing)."""
     m = keys.shape[0] - 1
@@ -353,7 +401,7 @@ def _cell(keys: np.ndarray, code: int) -> int:
     return i
 
 
-@nb.njit(**_JIT)
+@nb.njit(**_INLINE)
 def _cell_stamped(keys: np.ndarray, stamps: np.ndarray, stamp: int, code: int) -> int:
     """``_cell`` for a table whose cells count as empty unless stamped with ``stamp``."""
     m = keys.shape[0] - 1
@@ -393,7 +441,7 @@ def _rehash(keys: np.ndarray, vals: np.ndarray) -> tuple[np.ndarray, np.ndarray]
 # -- binary heap of (f, g, tie, slot), ordered by f, then deeper (larger g) first, then tie ------
 
 
-@nb.njit(**_JIT)
+@nb.njit(**_INLINE)
 def _before(f1: float, g1: float, t1: int, f2: float, g2: float, t2: int) -> bool:
     if f1 != f2:
         return f1 < f2
@@ -402,7 +450,7 @@ def _before(f1: float, g1: float, t1: int, f2: float, g2: float, t2: int) -> boo
     return t1 < t2
 
 
-@nb.njit(**_JIT)
+@nb.njit(**_INLINE)
 def _push(
     hf: np.ndarray, hg: np.ndarray, ht: np.ndarray, hs: np.ndarray, n: int, f: float, g: float, t: int, s: int
 ) -> int:
@@ -417,7 +465,7 @@ def _push(
     return n + 1
 
 
-@nb.njit(**_JIT)
+@nb.njit(**_INLINE)
 def _pop(hf: np.ndarray, hg: np.ndarray, ht: np.ndarray, hs: np.ndarray, n: int) -> int:
     """Remove the top row (read it before calling); returns the new size."""
     n -= 1
@@ -436,14 +484,6 @@ def _pop(hf: np.ndarray, hg: np.ndarray, ht: np.ndarray, hs: np.ndarray, n: int)
     if n > 0:
         hf[i], hg[i], ht[i], hs[i] = f, g, t, s
     return n
-
-
-@nb.njit(**_JIT)
-def _add(heap: Any, n: int, f: float, g: float, t: int, s: int) -> tuple[Any, int]:
-    """Push a row, doubling the heap's arrays when full; returns (heap, new size)."""
-    if n == heap[0].shape[0]:
-        heap = (_grow(heap[0], 2 * n), _grow(heap[1], 2 * n), _grow(heap[2], 2 * n), _grow(heap[3], 2 * n))
-    return heap, _push(heap[0], heap[1], heap[2], heap[3], n, f, g, t, s)
 
 
 @nb.njit(**_JIT)
@@ -494,7 +534,8 @@ def astar_packed(
     rows = np.empty((cap, nw), dtype=np.int64)  # per slot: the step that reached it
     keys = np.full(2 * cap, _EMPTY, dtype=np.int64)
     vals = np.empty(2 * cap, dtype=np.int64)
-    heap = (np.empty(4096), np.empty(4096), np.empty(4096, dtype=np.int64), np.empty(4096, dtype=np.int64))
+    hf, hg = np.empty(4096), np.empty(4096)  # the heap's rows: f, g, tie, slot
+    htie, hs = np.empty(4096, dtype=np.int64), np.empty(4096, dtype=np.int64)
 
     h0 = 0.0
     if use_h:
@@ -502,7 +543,7 @@ def astar_packed(
             ht, start_code, start_mask, bits, track, part_mask, sc_present, sc_builder, sc_pmask, True
         )
     # how much of h a slot knows: 0 nothing, 1 the cheap terms, 2 all (the same without pairing)
-    m_mask, m_w, m_low, scale = ht[15], ht[16], ht[18], ht[4]
+    m_mask, scale = ht[15], ht[4]
     staged = use_h and m_mask.shape[0] > 0
     # the pairing bound's solutions of expanded states (pool rows), to warm-start their successors'
     n_m = m_mask.shape[0]
@@ -521,7 +562,7 @@ def astar_packed(
     c0 = _cell(keys, start_code)
     keys[c0], vals[c0] = start_code, 0
     n_slots = 1
-    heap, n_heap = _add(heap, 0, h0, 0.0, 0, 0)
+    n_heap = _push(hf, hg, htie, hs, 0, h0, 0.0, 0, 0)
     tie = 1
     expanded = 0
     generated = 0
@@ -547,8 +588,8 @@ def astar_packed(
     b_rows = np.empty((256, nw), dtype=np.int64)
     l_key, l_stamp, l_idx = _local_table(b_code, 0, -1)
     while n_heap > 0:
-        key, g_push, slot = heap[0][0], heap[1][0], heap[3][0]
-        n_heap = _pop(heap[0], heap[1], heap[2], heap[3], n_heap)
+        key, g_push, slot = hf[0], hg[0], hs[0]
+        n_heap = _pop(hf, hg, htie, hs, n_heap)
         gc = s_g[slot]
         if s_closed[slot] or g_push > gc:
             continue
@@ -569,7 +610,14 @@ def astar_packed(
                     s_h[slot] = hv
                     s_stage[slot] = 1
                     if gc + hv > key:  # pushed with a lower bound: back in with a better one
-                        heap, n_heap = _add(heap, n_heap, gc + hv, gc, tie, slot)
+                        if n_heap == hf.shape[0]:
+                            hf, hg, htie, hs = (
+                                _grow(hf, 2 * n_heap),
+                                _grow(hg, 2 * n_heap),
+                                _grow(htie, 2 * n_heap),
+                                _grow(hs, 2 * n_heap),
+                            )
+                        n_heap = _push(hf, hg, htie, hs, n_heap, gc + hv, gc, tie, slot)
                         tie += 1
                         continue
                 if staged and hv < inf:  # the pairing bound, warm-started from the best parent's
@@ -577,7 +625,7 @@ def astar_packed(
                     k = _present_masks(mask, part_mask, sc_pmask)
                     pl = pool_of[par] if par >= 0 else -1
                     pool = (pool_u, pool_v, pool_p)
-                    hm = _warm_pairing(m_mask, m_w, m_low, sc_pmask[:k], pool, pl, o_u, o_v, o_p)
+                    hm = _warm_pairing(ht, sc_pmask[:k], pool, pl, o_u, o_v, o_p)
                     scratch_slot = slot
                     hm = _round_up(hm, scale)
                     if hm > hv:
@@ -585,7 +633,14 @@ def astar_packed(
             s_h[slot] = hv
             s_stage[slot] = 2
             if gc + hv > key:
-                heap, n_heap = _add(heap, n_heap, gc + hv, gc, tie, slot)
+                if n_heap == hf.shape[0]:
+                    hf, hg, htie, hs = (
+                        _grow(hf, 2 * n_heap),
+                        _grow(hg, 2 * n_heap),
+                        _grow(htie, 2 * n_heap),
+                        _grow(hs, 2 * n_heap),
+                    )
+                n_heap = _push(hf, hg, htie, hs, n_heap, gc + hv, gc, tie, slot)
                 tie += 1
                 continue
         hv = s_h[slot]
@@ -608,9 +663,7 @@ def astar_packed(
                 k = _present_masks(mask, part_mask, sc_pmask)
                 pl = pool_of[par] if par >= 0 else -1
                 pool = (pool_u, pool_v, pool_p)
-                _warm_pairing(
-                    m_mask, m_w, m_low, sc_pmask[:k], pool, pl, pool_u[n_pool], pool_v[n_pool], pool_p[n_pool]
-                )
+                _warm_pairing(ht, sc_pmask[:k], pool, pl, pool_u[n_pool], pool_v[n_pool], pool_p[n_pool])
             pool_of[slot] = n_pool
             n_pool += 1
         f_here = gc + hv
@@ -751,7 +804,14 @@ def astar_packed(
                 f2 = g2 + s_h[slot2]  # s_h is 0 or a lower bound until evaluated in full
                 if s_stage[slot2] < 2 and f_here > f2:
                     f2 = f_here
-                heap, n_heap = _add(heap, n_heap, f2, g2, tie, slot2)
+                if n_heap == hf.shape[0]:
+                    hf, hg, htie, hs = (
+                        _grow(hf, 2 * n_heap),
+                        _grow(hg, 2 * n_heap),
+                        _grow(htie, 2 * n_heap),
+                        _grow(hs, 2 * n_heap),
+                    )
+                n_heap = _push(hf, hg, htie, hs, n_heap, f2, g2, tie, slot2)
                 tie += 1
     if goal_slot < 0:
         if status[0] == 0:
