@@ -253,3 +253,27 @@ def test_unknown_heuristic_or_engine_is_a_validation_error_naming_the_choices() 
     assert exc.value.field == "engine"
     with pytest.raises(ValidationError):
         plan(p, "thesis", engine="compiled")  # the compiled search has no thesis heuristic
+
+
+def test_part_owner_table_finds_every_part_up_to_bit_62() -> None:
+    """The kernel's owner table (a de Bruijn lookup per set bit) against a plain bit loop."""
+    import numpy as np
+
+    from mios.planning.kernels import _owners_into
+
+    rng = random.Random(5)
+    for _ in range(200):
+        free = list(range(63))
+        rng.shuffle(free)
+        masks = []
+        while free and len(masks) < 8:
+            k = rng.randint(1, 10)
+            masks.append(sum(1 << b for b in free[:k]))
+            free = free[k:]
+        owner = _owners_into(np.array(masks, dtype=np.int64), np.full(64, -7, dtype=np.int64))
+        want = [0] * 64
+        for m in masks:
+            for b in range(63):
+                if m >> b & 1:
+                    want[b] = m
+        assert owner.tolist() == want

@@ -43,7 +43,7 @@ for _k in range(63):
 _EMPTY = -1  # hash-table key of an empty cell (state codes are ≥ 0)
 
 
-@nb.njit(**_JIT)
+@nb.njit(**_INLINE)
 def critical_path_bound(
     ht: Any,
     present: np.ndarray,  # (k,) int64 present items
@@ -353,7 +353,7 @@ def _present_masks(mask: int, part_mask: np.ndarray, out: np.ndarray) -> int:
     return k
 
 
-@nb.njit(**_JIT)
+@nb.njit(**_INLINE)
 def state_bound(
     ht: Any,
     code: int,  # state code (bits per item), < 2**63
