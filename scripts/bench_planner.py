@@ -17,13 +17,16 @@ Every family row runs the default heuristic and the baseline ``critical_path_bas
 instance and prints the ratio (expanded states, CPU time); every plan's cost is checked against
 the baselines (all heuristics are consistent, so each A* is optimal and they must agree). Times
 are wall time and the process's CPU time of ``Search.run`` (search and plan reconstruction; the
-thesis table adds the search's own ``time_s``); on a shared, loaded machine the CPU time is the fairer
-figure, and the ratios against the same-run baseline the fairest. The load average is printed.
+thesis table adds the search's own ``time_s`` and, since the thesis does not say what its times
+include, the CPU time with the set-up: parsing, compiling the graph, building the bound's tables);
+on a shared, loaded machine the CPU time is the fairer figure, and the ratios against the same-run
+baseline the fairest. The load average is printed.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import statistics
 import sys
@@ -84,6 +87,16 @@ def thesis_example(reps: int) -> None:
             )
         if len(costs) != 1:
             raise SystemExit(f"{metric}: heuristics disagree on the optimal cost: {costs}")
+        # set-up included: parse and validate the file, compile the graph, build the bound's tables
+        # and search (the kernel itself is loaded once per process, outside every timing)
+        path = ROOT / "config" / "plans" / f"thesis_{metric.lower()}.json"
+        doc = json.loads(path.read_text())
+        setup = []
+        for _ in range(reps):
+            c0 = time.process_time()
+            Search(compile_graph(parse_problem(doc))).run("critical_path", None, "compiled")
+            setup.append(time.process_time() - c0)
+        e2e = statistics.median(setup) * 1e3
         p, wall, cpu = rows["critical_path"]
         b, _, bcpu = rows["  basic"]
         zero = rows["zero (py)"][0]
@@ -93,7 +106,8 @@ def thesis_example(reps: int) -> None:
             f"than uniform-cost; against the basic bound (same run) {b.expanded / p.expanded:.1f}× "
             f"fewer expansions, {bcpu / max(cpu, 1e-9):.2f}× the cpu; "
             f"{t_ms / wall:.1f}× (wall) / {t_ms / max(cpu, 1e-6):.1f}× (cpu) "
-            f"faster than the thesis's {t_ms:g} ms"
+            f"faster than the thesis's {t_ms:g} ms; with the set-up (parse, compile, tables, "
+            f"search) {e2e:.2f} ms cpu, {t_ms / max(e2e, 1e-6):.1f}×"
         )
 
 
