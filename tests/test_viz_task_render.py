@@ -12,6 +12,7 @@ import json
 import os
 import subprocess
 import sys
+import time
 import uuid as uuid_mod
 from collections.abc import Iterator
 from pathlib import Path
@@ -45,6 +46,11 @@ def finished(tmp_path_factory: pytest.TempPathFactory) -> Iterator[dict]:
         with RpcClient(d.urls.ws, timeout=120) as c:
             # stopped by request part-way through its approach, then the scene reset
             early = c.call("start_task", {"skills": [INSERT]})["task_uuid"]
+            # stop it once it runs (a stop that overtakes its first cycle leaves nothing to render)
+            deadline = time.monotonic() + 60
+            while c.call("get_state")["mode"] != "executing" and time.monotonic() < deadline:
+                time.sleep(0.002)
+            time.sleep(0.01)
             c.call("stop_task", {"task_uuid": early})
             early_result = c.call("wait_for_task", {"task_uuid": early, "timeout": 60})
             c.call("reset_scene")
