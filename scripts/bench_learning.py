@@ -22,7 +22,9 @@ In one run:
    Fisher exact p of a lower success rate, so that one seed in 20 is not read as a finding), and
    the gap between the reported ``validation.success_rate`` and that check; next to it the old
    answer (the single best search trial) on the same seeds, which is what the service used to
-   recommend. Seeds are the outer loop; ``--out`` (default results/bench_learning_trust) .json
+   recommend. Each row lists every validated candidate (the shrunk ones and the seeds ``n`` it
+   ran before racing dropped it), ``validation_runs`` and the winner's ``best_candidate_source``.
+   Seeds are the outer loop; ``--out`` (default results/bench_learning_trust) .json
    and .png are rewritten after every row, marked ``partial`` until the last one;
    ``--resume`` continues a stopped run's file (same configuration), ``--replot FILE.json`` cuts
    a stopped run's file to its complete seeds and redraws it.
