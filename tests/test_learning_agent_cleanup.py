@@ -53,3 +53,27 @@ def test_a_task_left_running_by_a_lost_connection_is_stopped_before_the_next_tri
         agent.close()
     finally:
         d.close()
+
+
+@pytest.mark.timeout(300)
+def test_a_task_the_agent_never_heard_of_is_waited_out_before_the_reset(tmp_path: Path) -> None:
+    """A ``start_task`` whose answer was lost under load leaves a task running that the agent has
+    no uuid for (seen in the issue-11 benchmark: "trial 100 failed on 4 agents; ... cannot reset
+    the scene while task ... runs"). The agent waits for it to end - it does not stop it, it may be
+    another client's - and then resets and runs its trial."""
+    d = ThreadDaemon(str(tmp_path), mode="realtime")
+    try:
+        other = AgentClient(d.urls.ws)
+        task = {"skill": INSERT["skill"], "objects": dict(INSERT["objects"]), "parameters": {}}
+        orphan = other.call("start_task", {"skills": [task]})["task_uuid"]
+        assert other.call("get_state")["mode"] == "executing"
+        agent = AgentClient(d.urls.ws)
+        outcome = agent.run_trial(_request(2))
+        assert outcome.result["success"] is True, outcome.result
+        ended = other.call("wait_for_task", {"task_uuid": orphan, "timeout": 1.0})
+        assert ended["state"] != "running" and ended["success"] is True, "the other task ran to its end"
+        assert outcome.reset_s > 0.5, "the trial waited for the other task before it reset"
+        for c in (agent, other):
+            c.close()
+    finally:
+        d.close()

@@ -249,9 +249,7 @@ class Agent(ABC):
         if self._pending_task is not None:
             self._stop_quietly(self._pending_task)
         try:
-            scene = self.call(
-                "reset_scene", {"seed": request.seed, "overrides": dict(request.scene)}, timeout=30.0
-            )
+            scene = self._reset(request)
         except RemoteError as exc:
             if exc.rpc_code != _METHOD_NOT_FOUND or request.scene:
                 raise self._reject_or_fail(exc, "reset_scene", request) from None
@@ -291,6 +289,33 @@ class Agent(ABC):
             total_s=t2 - t0,
             started_at=started_at,
         )
+
+    def _reset(self, request: TrialRequest) -> Any:
+        """``reset_scene``; refused because a task this agent does not know of runs (a
+        ``start_task`` whose answer was lost under load, so no uuid to stop; or another client's),
+        it waits for that task to end (it is not stopped: it may not be this agent's), at most a
+        lease, and resets once more."""
+        params = {"seed": request.seed, "overrides": dict(request.scene)}
+        try:
+            return self.call("reset_scene", params, timeout=30.0)
+        except RemoteError as exc:
+            running = exc.remote.get("running") if isinstance(exc.remote, Mapping) else None
+            if not isinstance(running, str) or not self._wait_out(running, request.lease_s):
+                raise
+        return self.call("reset_scene", params, timeout=30.0)
+
+    def _wait_out(self, uuid: str, lease_s: float) -> bool:
+        """Wait until task ``uuid`` is no longer running (True) or ``lease_s`` passed (False)."""
+        deadline = time.monotonic() + lease_s
+        while (left := deadline - time.monotonic()) > 0:
+            step = min(left, 30.0)
+            try:
+                result = self.call("wait_for_task", {"task_uuid": uuid, "timeout": step}, timeout=step + 3.0)
+            except RemoteError:  # the daemon does not know it (any more): nothing of it runs
+                return True
+            if not (isinstance(result, Mapping) and result.get("state") == "running"):
+                return True
+        return False
 
     def _run_setup(self, request: TrialRequest) -> dict[str, Any] | None:
         """Run the set-up skills as one task; ``None`` when they succeeded, else a failed result.
