@@ -50,6 +50,7 @@ only when the scene changes), ``.learn(...)``, ``.run_skill(...)``, ``.scene_for
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import math
 import os
@@ -182,6 +183,13 @@ SCENE_PROBLEM = {
 }
 
 
+@functools.cache
+def _problem_text(path: Path) -> str:
+    """A problem file's text, read once per process: every cell of a session learns the same
+    problem even if the file changes on disk meanwhile (a merge during a long run)."""
+    return path.read_text(encoding="utf-8")
+
+
 def task_problem(
     name: str,
     scene: str,
@@ -197,7 +205,7 @@ def task_problem(
     if rel is None:
         raise SystemExit(f"no problem file for scene {scene!r} (have: {', '.join(sorted(SCENE_PROBLEM))})")
     path = PROBLEMS / rel
-    doc = tomllib.loads(path.read_text(encoding="utf-8"))
+    doc = tomllib.loads(_problem_text(path))
     p = doc["problem"]
     p["name"], p["t_max"], p["trials"] = name, float(t_max), int(trials)
     p["scene"] = {**p.get("scene", {}), **dict(scene_overrides or {})}
