@@ -96,12 +96,13 @@ def test_tables_4_3_4_4_quick_and_a_cell_reproduces(tmp_path: Path) -> None:
     again = tmp_path / "again"
     _, _, doc2 = run("table_4_3_4_4", again, *args, "--algorithms", "cmaes", "--only", "cmaes/0")
     a, b = doc["cells"]["cmaes/0"], doc2["cells"]["cmaes/0"]
-    # the rerun repeats the cell's seeds and start (its trial seeds derive from this seed); its
-    # outcomes are not bit for bit: on the key's near-rigid contacts the same trial repeated on one
-    # daemon ends with the key's depth 1e-7-1e-6 m apart (measured, README "Reproducing a cell"),
-    # and a trial whose depth lands at the physics verdict's threshold can flip, after which the
-    # optimiser's path differs. What is compared exactly is what the harness itself guarantees.
+    # the rerun, alone on a fresh daemon, reproduces the cell trial for trial: successes equal and
+    # costs equal to the bit. A skill times itself in control periods from its start (Skill.clock),
+    # so a trial does not depend on the robot time at which it runs (it did: the float rounding of
+    # a large robot time, amplified by the key's contacts, moved its depth by up to 6e-7 m), a
+    # fast-mode reset settles the scene and an idle daemon coasts until the trial starts.
     assert a["seed"] == b["seed"] and len(a["costs"]) == len(b["costs"]) > 1
+    assert a["successes"] == b["successes"] and a["costs"] == b["costs"]
 
     # stopped after one cell (a session ending), then resumed: the cell from the checkpoint is
     # reused bit for bit, the others run in the second session, and the result covers the same
@@ -117,9 +118,10 @@ def test_tables_4_3_4_4_quick_and_a_cell_reproduces(tmp_path: Path) -> None:
     assert code == (3 if doc["missing"] else 0) and end["progress"]["complete"]
     assert end["cells"]["psp/0"] == mid["cells"]["psp/0"]
     assert list(end["cells"]) == list(doc["cells"])
-    for name, cell in doc["cells"].items():
+    for name, cell in doc["cells"].items():  # the resumed run is the uninterrupted one, bit for bit
         assert end["cells"][name]["seed"] == cell["seed"]
-        assert len(end["cells"][name]["costs"]) == len(cell["costs"])
+        assert end["cells"][name]["successes"] == cell["successes"]
+        assert end["cells"][name]["costs"] == cell["costs"]
     assert [s["cells_run"] for s in end["sessions"]] == [1, len(doc["cells"]) - 1]
     assert end["table"].keys() == doc["table"].keys()
     assert end["table"]["psp"]["episode_success_pct"] == mid["table"]["psp"]["episode_success_pct"]
