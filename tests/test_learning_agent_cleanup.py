@@ -9,6 +9,7 @@ is still running when the next trial starts), the fault injected at the transpor
 
 from __future__ import annotations
 
+import time
 from pathlib import Path
 from typing import Any
 
@@ -66,6 +67,10 @@ def test_a_task_the_agent_never_heard_of_is_waited_out_before_the_reset(tmp_path
         other = AgentClient(d.urls.ws)
         task = {"skill": INSERT["skill"], "objects": dict(INSERT["objects"]), "parameters": {}}
         orphan = other.call("start_task", {"skills": [task]})["task_uuid"]
+        # start_task answers once the task is accepted; the loop starts it a moment later
+        deadline = time.monotonic() + 10.0
+        while other.call("get_state")["mode"] != "executing" and time.monotonic() < deadline:
+            time.sleep(0.005)
         assert other.call("get_state")["mode"] == "executing"
         agent = AgentClient(d.urls.ws)
         outcome = agent.run_trial(_request(2))
