@@ -201,3 +201,10 @@ def test_cli_reports_an_impossible_plan(tmp_path: Path, capsys: pytest.CaptureFi
     assert "impossible" in err and "a1" in err
     res = json.loads(out.strip().splitlines()[-1])
     assert res["cost"] is None and res["steps"] == [] and res["impossible"]
+
+
+def test_an_empty_unknown_key_is_named_by_its_place() -> None:
+    """Found by the property test above: a file whose only key is '' named the field ''."""
+    with pytest.raises(ValidationError) as err:
+        parse_problem({"": None})
+    assert err.value.field == "(file)" and "unknown key ''" in str(err.value)

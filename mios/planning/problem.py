@@ -107,8 +107,9 @@ def _number(value: Any, field: str) -> float:
 def _unknown_keys(obj: dict[str, Any], allowed: tuple[str, ...], field: str) -> None:
     for k in obj:
         if k not in allowed:
-            where = f"{field}.{k}" if field else str(k)
-            raise ValidationError(where, "unknown key", valid=list(allowed))
+            key = str(k)
+            where = f"{field}.{key}" if field else (key or "(file)")  # an empty key: name its parent
+            raise ValidationError(where, f"unknown key {key!r}", valid=list(allowed))
 
 
 def _part_sets(parts: tuple[str, ...], actions: tuple[Action, ...]) -> dict[str, frozenset[str]]:
