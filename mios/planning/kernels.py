@@ -493,6 +493,17 @@ def _grow(a: np.ndarray, cap: int) -> np.ndarray:
     return out
 
 
+@nb.njit(**_INLINE)
+def _push_grown(
+    hf: np.ndarray, hg: np.ndarray, ht: np.ndarray, hs: np.ndarray, n: int, f: float, g: float, t: int, s: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, int]:
+    """``_push``, doubling the heap's arrays first when they are full: the (maybe new) arrays and
+    the new size."""
+    if n == hf.shape[0]:
+        hf, hg, ht, hs = _grow(hf, 2 * n), _grow(hg, 2 * n), _grow(ht, 2 * n), _grow(hs, 2 * n)
+    return hf, hg, ht, hs, _push(hf, hg, ht, hs, n, f, g, t, s)
+
+
 @nb.njit(**_JIT)
 def astar_packed(
     ht: Any,  # the heuristic's table (module docstring)
@@ -610,14 +621,8 @@ def astar_packed(
                     s_h[slot] = hv
                     s_stage[slot] = 1
                     if gc + hv > key:  # pushed with a lower bound: back in with a better one
-                        if n_heap == hf.shape[0]:
-                            hf, hg, htie, hs = (
-                                _grow(hf, 2 * n_heap),
-                                _grow(hg, 2 * n_heap),
-                                _grow(htie, 2 * n_heap),
-                                _grow(hs, 2 * n_heap),
-                            )
-                        n_heap = _push(hf, hg, htie, hs, n_heap, gc + hv, gc, tie, slot)
+                        f_in = gc + hv
+                        hf, hg, htie, hs, n_heap = _push_grown(hf, hg, htie, hs, n_heap, f_in, gc, tie, slot)
                         tie += 1
                         continue
                 if staged and hv < inf:  # the pairing bound, warm-started from the best parent's
@@ -633,14 +638,7 @@ def astar_packed(
             s_h[slot] = hv
             s_stage[slot] = 2
             if gc + hv > key:
-                if n_heap == hf.shape[0]:
-                    hf, hg, htie, hs = (
-                        _grow(hf, 2 * n_heap),
-                        _grow(hg, 2 * n_heap),
-                        _grow(htie, 2 * n_heap),
-                        _grow(hs, 2 * n_heap),
-                    )
-                n_heap = _push(hf, hg, htie, hs, n_heap, gc + hv, gc, tie, slot)
+                hf, hg, htie, hs, n_heap = _push_grown(hf, hg, htie, hs, n_heap, gc + hv, gc, tie, slot)
                 tie += 1
                 continue
         hv = s_h[slot]
@@ -804,14 +802,7 @@ def astar_packed(
                 f2 = g2 + s_h[slot2]  # s_h is 0 or a lower bound until evaluated in full
                 if s_stage[slot2] < 2 and f_here > f2:
                     f2 = f_here
-                if n_heap == hf.shape[0]:
-                    hf, hg, htie, hs = (
-                        _grow(hf, 2 * n_heap),
-                        _grow(hg, 2 * n_heap),
-                        _grow(htie, 2 * n_heap),
-                        _grow(hs, 2 * n_heap),
-                    )
-                n_heap = _push(hf, hg, htie, hs, n_heap, f2, g2, tie, slot2)
+                hf, hg, htie, hs, n_heap = _push_grown(hf, hg, htie, hs, n_heap, f2, g2, tie, slot2)
                 tie += 1
     if goal_slot < 0:
         if status[0] == 0:
