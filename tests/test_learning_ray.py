@@ -224,6 +224,9 @@ def test_a_tls_fleet_serves_only_tls_with_certificates_made_on_its_nodes(
     assert not Path(fleet.ca_dir).exists(), "the pinned authorities went with the fleet"
 
 
+N_TRIALS = 24
+
+
 @pytest.mark.slow
 @pytest.mark.timeout(600)
 def test_removing_a_worker_node_loses_no_trial_and_runs_none_twice(cluster: Any, tmp_path: Path) -> None:
@@ -287,7 +290,11 @@ def test_removing_a_worker_node_loses_no_trial_and_runs_none_twice(cluster: Any,
 
     cfg = EngineConfig(lease_margin_s=20.0, agent_wait_s=120)
     # random search: never waits for a generation, so every healthy agent always has a trial
-    opts = RunOptions(algorithm="random", trials=12, seed=4, prior="none", engine=cfg, validation_seeds=0)
+    # enough trials after the hold that the rejoined agents surely get some: with the faster cycle
+    # the three other agents could finish 9 remaining trials before a rejoined one reconnected
+    opts = RunOptions(
+        algorithm="random", trials=N_TRIALS, seed=4, prior="none", engine=cfg, validation_seeds=0
+    )
     try:
         exp = Experiment(problem, [f"ray://{cluster.address}?agents=4"], store, opts, on_trial=on_trial)
         fleet = exp.pool._closers and exp.clients[0].fleet  # type: ignore[attr-defined]
@@ -303,12 +310,12 @@ def test_removing_a_worker_node_loses_no_trial_and_runs_none_twice(cluster: Any,
     assert all(b is not None for b in removed["busy"]), f"the node died with its agents in trials: {timing}"
     assert exp.engine is not None
     trials = exp.engine.finished
-    assert [t["id"] for t in trials] == list(range(12)), "every trial finished exactly once"
-    assert summary["trials"] == 12 and summary["state"] == "finished"
+    assert [t["id"] for t in trials] == list(range(N_TRIALS)), "every trial finished exactly once"
+    assert summary["trials"] == N_TRIALS and summary["state"] == "finished"
     assert summary["retried"] >= len(removed["pids"]), "the dead node's trials were run again elsewhere"
     stored = store.trials(exp.key)
-    assert [t["id"] for t in stored] == list(range(12)) and all(t["status"] == "done" for t in stored)
-    assert store.get("state", exp.key)["told"] == 12
+    assert [t["id"] for t in stored] == list(range(N_TRIALS)) and all(t["status"] == "done" for t in stored)
+    assert store.get("state", exp.key)["told"] == N_TRIALS
     victim = removed["node_id"][:12]
     late = [t for t in trials if t["started_at"] > removed["at"]]
     assert late and all(_node_of(t["agent"]) != victim for t in late), "nothing ran on the dead node"
