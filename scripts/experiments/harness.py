@@ -637,6 +637,23 @@ def _jsonable(v: Any) -> Any:
     raise TypeError(f"not JSON-serialisable: {type(v).__name__}")
 
 
+def trial_timing(trials: Sequence[Mapping[str, Any]]) -> dict[str, list[float | None]]:
+    """Where each trial's wall time went (the engine's TrialOutcome split, seconds, 4 digits):
+    ``reset_s`` = reset_scene (with its settle) + the untimed set-up skills, ``run_s`` = the timed
+    task from start_task to its result, ``total_s`` = both, and ``duration_s`` = the task's robot
+    time. Not part of any result: a record of where a session's wall time went (under load)."""
+
+    def col(key: str) -> list[float | None]:
+        return [None if t.get(key) is None else round(float(t[key]), 4) for t in trials]
+
+    return {
+        "reset_s": col("reset_s"),
+        "run_s": col("run_s"),
+        "total_s": col("total_s"),
+        "duration_s": col("duration"),
+    }
+
+
 def finite(v: Any) -> float | None:
     """A JSON-safe float (None for nan/inf/None)."""
     if v is None:
@@ -680,4 +697,5 @@ __all__ = [
     "success_trials",
     "task_problem",
     "trial_seed",
+    "trial_timing",
 ]

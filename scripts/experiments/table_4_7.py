@@ -30,7 +30,16 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from harness import Harness, cell_seed, common_parser, finite, insertion_problem, mean_sd, partial_note
+from harness import (
+    Harness,
+    cell_seed,
+    common_parser,
+    finite,
+    insertion_problem,
+    mean_sd,
+    partial_note,
+    trial_timing,
+)
 
 from services.learning.engine import trial_seed
 
@@ -137,6 +146,7 @@ def main() -> int:
                         "best_parameters": dict(summary.get("best_parameters") or {}),
                         "best_source": summary.get("best_source"),
                         "wall_s": summary["wall_s"],
+                        "timing": trial_timing(tr),
                     }
 
                 data = h.cell(cell, learn)
