@@ -179,7 +179,7 @@ def main() -> int:
                             res = h.run_skill(
                                 scene, skill, objects, {**fixed, **params}, {}, seed, setup, t_max=30.0
                             )
-                            runs.append((bool(res.get("success")), res.get("duration")))
+                            runs.append((bool(res.get("success")), skill_time(res)))
                     return {"runs": runs}
 
                 # the learned parameters are measured once every wanted repetition has learned them
@@ -233,6 +233,13 @@ def main() -> int:
             "cells": cells,
         }
         return h.finish(doc, plot)
+
+
+def skill_time(res: dict[str, Any]) -> float | None:
+    """A skill's execution time as the learning cost counts it (its ``time`` term: first cycle to
+    termination, in control periods), the task's duration where there is none."""
+    t = (res.get("cost") or {}).get("time")
+    return float(t) if t is not None else res.get("duration")
 
 
 def _run_task(h: Harness, scene: str, steps: list[dict[str, Any]], seed: int) -> dict[str, Any]:

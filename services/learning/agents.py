@@ -171,6 +171,49 @@ def _token(token: str | None) -> str | None:
     return token if token is not None else os.environ.get("MIOS_TOKEN") or None
 
 
+def trial_result(task_result: Mapping[str, Any], n_setup: int) -> dict[str, Any]:
+    """The trial's result from a task of ``n_setup`` set-up skills and the skill under test.
+
+    The set-up succeeded: the skill under test's own record (success, state, error, duration,
+    cost terms, heuristic) over the task's (its physics verdict and metrics are the task's end,
+    which is the skill's end), with the set-up's records under ``setup``. A set-up skill failed:
+    a failed trial with ``setup_failed`` (the skill under test never ran: no heuristic, the time
+    counts as t_max) and the task's own result under ``setup``. A task that did not finish (stopped,
+    refused) is returned as it is."""
+    records = task_result.get("skills")
+    if not isinstance(records, list) or len(records) != n_setup + 1:
+        return dict(task_result)
+    setup, own = records[:n_setup], records[n_setup]
+    if not all(isinstance(r, Mapping) and r.get("success") is True for r in setup):
+        err = task_result.get("error")
+        msg = err.get("message") if isinstance(err, Mapping) else err
+        return {
+            **{
+                k: v
+                for k, v in task_result.items()
+                if k in ("task_uuid", "name", "started_at", "finished_at")
+            },
+            "success": False,
+            "state": "setup_failed",
+            "setup_failed": True,
+            "duration": None,
+            "heuristic": None,
+            "cost": {},
+            "error": {"message": f"setup failed: {msg}"},
+            "setup": dict(task_result),
+        }
+    if not isinstance(own, Mapping):
+        return dict(task_result)
+    return {
+        **dict(task_result),
+        "duration": own.get("duration"),
+        "cost": dict(own.get("cost") or {}),
+        "heuristic": own.get("heuristic"),
+        "skills": [dict(own)],
+        "setup": {"skills": [dict(r) for r in setup]},
+    }
+
+
 class Agent(ABC):
     """One daemon as the engine sees it: ``call`` and ``close`` are the transport; probing,
     describing and running a trial within its lease are the same for every transport."""
@@ -243,6 +286,17 @@ class Agent(ABC):
         return AgentFailure(f"{self.url}: {what} failed: {exc}", agent=self.url)
 
     def run_trial(self, request: TrialRequest) -> TrialOutcome:
+        """reset_scene (seeded), then the trial's task; with set-up skills, one task of the set-up
+        skills followed by the skill under test, whose own record is the trial's result
+        (:func:`trial_result`).
+
+        One task, not a set-up task and then the trial's task: between two tasks an idle
+        fast-mode daemon keeps stepping the scene in wall time until it is at rest (a hold with
+        the key in the lock may not come to rest), so the skill under test started from a state
+        that depended on how long the ``start_task`` round trip took — measured on the task
+        board: the same extraction trial 0.804–0.814 s, contact forces 4.9–14.5 N, with pauses of
+        0–1 s. Within one task the next skill starts on the next control cycle, whatever the wall
+        time."""
         t0 = time.monotonic()
         started_at = time.time()
         scene: Mapping[str, Any] | None = None
@@ -254,22 +308,22 @@ class Agent(ABC):
             if exc.rpc_code != _METHOD_NOT_FOUND or request.scene:
                 raise self._reject_or_fail(exc, "reset_scene", request) from None
             scene = None  # a real robot: no scene to reset
-        if request.setup:
-            failed = self._run_setup(request)
-            if failed is not None:
-                t2 = time.monotonic()
-                return TrialOutcome(
-                    trial=request.trial, attempt=request.attempt, agent=self.url, result=failed, scene=scene,
-                    reset_s=t2 - t0, run_s=0.0, total_s=t2 - t0, started_at=started_at,
-                )  # fmt: skip
         t1 = time.monotonic()
+        setup = [
+            {
+                "skill": s["skill"],
+                "objects": dict(s.get("objects", {})),
+                "parameters": dict(s.get("parameters", {})),
+            }
+            for s in request.setup
+        ]
         task = {
             "skill": request.skill,
             "objects": dict(request.objects),
             "parameters": dict(request.parameters),
         }
         try:
-            started = self.call("start_task", {"skills": [task]}, timeout=10.0)
+            started = self.call("start_task", {"skills": [*setup, task]}, timeout=10.0)
         except RemoteError as exc:
             raise self._reject_or_fail(exc, "start_task", request) from None
         uuid = started.get("task_uuid") if isinstance(started, Mapping) else None
@@ -277,6 +331,8 @@ class Agent(ABC):
             raise AgentFailure(f"{self.url}: start_task returned no task_uuid", agent=self.url)
         self._pending_task = uuid
         result = self._wait(uuid, request, deadline=t1 + request.lease_s)
+        if setup:
+            result = trial_result(result, len(setup))
         t2 = time.monotonic()
         return TrialOutcome(
             trial=request.trial,
@@ -316,44 +372,6 @@ class Agent(ABC):
             if not (isinstance(result, Mapping) and result.get("state") == "running"):
                 return True
         return False
-
-    def _run_setup(self, request: TrialRequest) -> dict[str, Any] | None:
-        """Run the set-up skills as one task; ``None`` when they succeeded, else a failed result.
-
-        A failed set-up is a failed trial (the skill under test never ran: no heuristic, the time
-        counts as t_max), with ``setup_failed`` and the set-up task's own result attached.
-        """
-        skills = [
-            {
-                "skill": s["skill"],
-                "objects": dict(s.get("objects", {})),
-                "parameters": dict(s.get("parameters", {})),
-            }
-            for s in request.setup
-        ]
-        try:
-            started = self.call("start_task", {"skills": skills}, timeout=10.0)
-        except RemoteError as exc:
-            raise self._reject_or_fail(exc, "start_task (setup)", request) from None
-        uuid = started.get("task_uuid") if isinstance(started, Mapping) else None
-        if not isinstance(uuid, str):
-            raise AgentFailure(f"{self.url}: start_task (setup) returned no task_uuid", agent=self.url)
-        self._pending_task = uuid
-        result = self._wait(uuid, request, deadline=time.monotonic() + request.lease_s)
-        if result.get("success") is True:
-            return None
-        err = result.get("error")
-        msg = err.get("message") if isinstance(err, Mapping) else err
-        return {
-            "success": False,
-            "state": "setup_failed",
-            "setup_failed": True,
-            "duration": None,
-            "heuristic": None,
-            "cost": {},
-            "error": {"message": f"setup failed: {msg}"},
-            "setup": result,
-        }
 
     def _wait(self, uuid: str, request: TrialRequest, deadline: float) -> dict[str, Any]:
         while True:
