@@ -11,6 +11,10 @@ by 0 / 0.3 / 1 s and the trial must come out bit for bit the same.
 
 from __future__ import annotations
 
+import json
+import os
+import subprocess
+import sys
 import time
 from pathlib import Path
 from typing import Any
@@ -20,7 +24,7 @@ import pytest
 from services.learning.agents import AgentClient, TrialRequest, trial_result
 from services.learning.fleet import Fleet
 
-pytestmark = [pytest.mark.slow, pytest.mark.timeout(600)]
+pytestmark = [pytest.mark.slow, pytest.mark.timeout(1500)]
 
 GRAB = {"skill": "grab", "objects": {"Object": "key"}, "parameters": {}}
 INSERT = {
@@ -101,3 +105,66 @@ def test_trial_result_takes_the_last_record() -> None:
     r = trial_result(skipped, 1)
     assert r["setup_failed"] is True and r["setup"] == skipped and r["duration"] is None
     assert trial_result({"state": "stopped", "skills": []}, 2) == {"state": "stopped", "skills": []}
+
+
+def _table_4_7(out: Path, *args: str) -> tuple[int, dict[str, Any]]:
+    root = Path(__file__).resolve().parent.parent
+    proc = subprocess.run(
+        [
+            sys.executable,
+            str(root / "scripts/experiments/table_4_7.py"),
+            "--quick",
+            "--skills",
+            "extraction",
+            "--out",
+            str(out),
+            *args,
+        ],
+        cwd=root,
+        env={**os.environ, "PYTHONPATH": str(root)},
+        capture_output=True,
+        text=True,
+        timeout=900,
+        check=False,
+    )
+    assert proc.returncode in (0, 4), proc.stdout[-2000:] + proc.stderr[-2000:]
+    return proc.returncode, json.loads((out / "table_4_7.json").read_text())
+
+
+def test_two_agents_learn_what_one_does(tmp_path: Path) -> None:
+    """CMA-ES on two daemons: a generation's candidates run in parallel, the results are told in
+    trial-id order, and every trial is the same whichever daemon ran it, so the learning cell (a
+    set-up trial: grab and insertion before the extraction) and the measurements are bit for bit
+    those of one agent; a run may be resumed with another number of agents."""
+    _, one = _table_4_7(tmp_path / "one", "--agents", "1")
+    code, part = _table_4_7(tmp_path / "two", "--agents", "2", "--max-cells", "1")
+    assert code == 4 and list(part["cells"]) == ["extraction/0"]
+    code, two = _table_4_7(tmp_path / "two", "--agents", "1", "--resume")  # accepted: same results
+    assert code == 0 and two["progress"]["complete"]
+    a, b = one["cells"]["extraction/0"], two["cells"]["extraction/0"]
+    assert a["trials"] == b["trials"] == 2
+    assert a["costs"] == b["costs"] and a["successes"] == b["successes"]
+    assert a["best_parameters"] == b["best_parameters"]
+    for cell in ("measure/extraction/defaults", "measure/extraction/learned"):
+        assert one["cells"][cell] == two["cells"][cell]
+    # the number of agents is not part of the checkpoint's identity, every other setting is
+    bad = subprocess.run(
+        [
+            sys.executable,
+            "scripts/experiments/table_4_7.py",
+            "--quick",
+            "--skills",
+            "extraction,press",
+            "--out",
+            str(tmp_path / "two"),
+            "--resume",
+            "--report",
+        ],
+        cwd=Path(__file__).resolve().parent.parent,
+        env={**os.environ, "PYTHONPATH": "."},
+        capture_output=True,
+        text=True,
+        timeout=120,
+        check=False,
+    )
+    assert bad.returncode != 0 and "skills" in bad.stdout + bad.stderr

@@ -32,7 +32,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from harness import Harness, cell_seed, common_parser, finite, partial_note, task_problem
+from harness import Harness, cell_seed, common_parser, finite, partial_note, task_problem, trial_timing
 
 from mios.body.scenes import SCENES
 from services.learning.metrics import (
@@ -108,7 +108,7 @@ def main() -> int:
     cells: dict[str, Any] = {}
     raw: dict[tuple[str, int], list[float]] = {}
     records: dict[tuple[str, int], dict[str, Any] | None] = {}
-    with Harness("fig_4_12", args) as h:
+    with Harness("fig_4_12", args, agents_free=True) as h:
         runnable = []
         for task in tasks:
             scene, _ = h.scene_for(family(task))
@@ -146,6 +146,7 @@ def main() -> int:
                         "costs": [float(t["cost"]) for t in tr],
                         "successes": [bool(t["success"]) for t in tr],
                         "best_cost": finite(summary["best_cost"]),
+                        "timing": trial_timing(tr),
                         # the knowledge record the transfer runs start from (checkpointed with the cell)
                         "knowledge": recs[0] if recs else None,
                     }
@@ -201,6 +202,7 @@ def main() -> int:
                             "prior": summary.get("prior"),
                             "costs": [float(t["cost"]) for t in tr],
                             "best_cost": finite(summary["best_cost"]),
+                            "timing": trial_timing(tr),
                         }
 
                     # a transfer run needs its source's raw run (done in this or an earlier session)

@@ -30,6 +30,7 @@ from harness import (
     finite,
     partial_note,
     task_problem,
+    trial_timing,
 )
 
 TASKS = ("puzzle", "key", "cylinder")
@@ -102,6 +103,7 @@ def main() -> int:
                             "best_cost": finite(summary["best_cost"]),
                             "first_success": summary["first_success"],
                             "wall_s": summary["wall_s"],
+                            "timing": trial_timing(trials),
                         }
 
                     data = h.cell(cell, learn)

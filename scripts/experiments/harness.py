@@ -6,12 +6,15 @@ mode, started as subprocesses by ``services.learning.fleet.Fleet``), or runs ski
 daemons through the same ``AgentClient.run_trial`` the engine uses (reset_scene, set-up, task).
 
 Determinism: a cell (one learning run or one skill measurement) is identified by its name and
-has its own seed, ``cell_seed(base_seed, *name)``; with one agent (``--agents 1``, the default)
-the engine asks, runs and tells in a fixed order and every trial's scene seed is
-``trial_seed(seed, trial)``, so rerunning a cell with ``--only CELL`` repeats its seeds and its
-start; its costs agree to about a millisecond of robot time per trial, not bit for bit (fast
-mode's idle steps between reset and start depend on wall time, and a millisecond can re-rank an
-optimiser's samples). With several agents the order of results depends on timing too.
+has its own seed, ``cell_seed(base_seed, *name)``; every trial's scene seed is
+``trial_seed(seed, trial)`` and a trial does not depend on the daemon's history or on wall time
+(a skill's clock counts control periods from its start, a fast-mode reset settles and then
+coasts, set-up skills and the skill under test run as one task), so rerunning a cell with
+``--only CELL`` reproduces its trials bit for bit. With one agent (``--agents 1``, the default)
+the engine asks, runs and tells in a fixed order. With several, a generational optimiser
+(CMA-ES, PSO: a generation handed out by index, told in trial-id order) gives the same results
+(``Harness(..., agents_free=True)``: Table 4.7, Fig. 4.12); a sequential one (BO) asks its next
+point before the last is told, so its path depends on timing.
 
 Missing pieces: a cell whose scene is not registered (``mios.body.scenes.SCENES``) or whose
 algorithm is not in ``OPTIMIZER_NAMES`` is not run and not faked: it is listed under
@@ -260,7 +263,14 @@ def mean_sd(values: Iterable[Any]) -> dict[str, float | int | None]:
 
 
 class Harness:
-    def __init__(self, name: str, args: argparse.Namespace):
+    def __init__(self, name: str, args: argparse.Namespace, agents_free: bool = False):
+        """``agents_free``: the experiment learns with generational optimisers only (CMA-ES, PSO),
+        so ``--agents`` changes its wall time, not its results: the engine hands a generation's
+        candidates out by index and tells the results in trial-id order, and a trial does not
+        depend on which daemon runs it or when (the skill clock, the settled and coasting reset,
+        set-up and skill in one task); ``--agents`` is then left out of the checkpoint's identity,
+        so a run may be resumed with another number of agents
+        (``tests/test_experiments_setup.py``: 1 and 2 agents, the same cells bit for bit)."""
         self.name = name
         self.args = args
         self.quick = bool(args.quick)
@@ -278,7 +288,10 @@ class Harness:
                 raise SystemExit(f"{name}: --scene wants FAMILY=SCENE, got {item!r}")
             self.remap[fam] = scene
         # checkpointing
-        self.settings = {k: v for k, v in sorted(vars(args).items()) if k not in _RUN_CONTROL}
+        self._ignored = ("agents",) if agents_free else ()
+        self.settings = {
+            k: v for k, v in sorted(vars(args).items()) if k not in _RUN_CONTROL and k not in self._ignored
+        }
         self.checkpoint = self.out / f"{name}.cells.jsonl"
         self._done: dict[str, dict[str, Any]] = {}
         self._sessions: list[dict[str, Any]] = []
@@ -325,7 +338,7 @@ class Harness:
                 self._sessions.append(rec["session"])
         if header is None:
             raise SystemExit(f"{self.name}: {self.checkpoint} has no header line")
-        theirs = header.get("settings", {})
+        theirs = {k: v for k, v in header.get("settings", {}).items() if k not in self._ignored}
         diff = sorted(k for k in set(theirs) | set(self.settings) if theirs.get(k) != self.settings.get(k))
         if header.get("experiment") != self.name or diff:
             raise SystemExit(

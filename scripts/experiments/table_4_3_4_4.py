@@ -29,6 +29,7 @@ from harness import (
     finite,
     partial_note,
     task_problem,
+    trial_timing,
 )
 
 ALGORITHMS = ("psp", "hireps", "cmaes")
@@ -85,6 +86,7 @@ def main() -> int:
                         "episode_success_pct": episode_success(ok, per_episode),
                         "best_cost": finite(summary["best_cost"]),
                         "wall_s": summary["wall_s"],
+                        "timing": trial_timing(tr),
                     }
                     print(
                         f"{cell}: episodes {data['episode_success_pct']} best {summary['best_cost']} "

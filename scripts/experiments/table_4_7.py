@@ -99,7 +99,7 @@ def main() -> int:
     skills = args.skills.split(",")
     cells: dict[str, Any] = {}
     learned: dict[str, list[dict[str, Any]]] = {}
-    with Harness("table_4_7", args) as h:
+    with Harness("table_4_7", args, agents_free=True) as h:
         scene, _ = h.scene_for(SCENE)
         if not h.available("task_board", scene, "cmaes"):
             return h.finish({"thesis": THESIS})
