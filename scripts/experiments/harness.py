@@ -269,7 +269,7 @@ class Harness:
         candidates out by index and tells the results in trial-id order, and a trial does not
         depend on which daemon runs it or when (the skill clock, the settled and coasting reset,
         set-up and skill in one task); ``--agents`` is then left out of the checkpoint's identity,
-        so a run may be resumed with another number of agents
+        so a run may be resumed with another number of agents, up to the population
         (``tests/test_experiments_setup.py``: 1 and 2 agents, the same cells bit for bit)."""
         self.name = name
         self.args = args
@@ -503,6 +503,12 @@ class Harness:
     ) -> tuple[dict[str, Any], list[dict[str, Any]]]:
         """One learning experiment through the service; (summary, finished trial documents)."""
         urls = self.fleet(scene)
+        if "agents" in self._ignored and population is not None and len(urls) > population:
+            # the service would widen the population to keep every agent busy: other results
+            raise SystemExit(
+                f"{self.name}: --agents {len(urls)} exceeds the population {population}; with "
+                "more agents than a generation has candidates the search is not the same one"
+            )
         own = store is None
         st = store if store is not None else self.store(f"{problem.name}-{algorithm}-{seed}")
         try:
