@@ -104,10 +104,77 @@ def main() -> int:
         if not h.available("task_board", scene, "cmaes"):
             return h.finish({"thesis": THESIS})
         wanted: dict[str, int] = {}
-        for name in skills:
+        pending_row = {"n": 0, "mean": None, "sd": None, "success_rate": None, "pending": True}
+        table: dict[str, Any] = {}
+
+        def measure_row(name: str, which: str) -> None:
+            """One measurement cell: the skill ``n_measure`` times with the defaults, or with each
+            repetition's learned parameters (once every wanted repetition has learned them)."""
             skill, objects, fixed, setup = PROBLEMS[name]
+            sets = [{}] if which == "defaults" else learned.get(name, [])
+
+            def measure() -> dict[str, Any]:
+                runs = []
+                for i, params in enumerate(sets):
+                    for k in range(n_measure):
+                        seed = trial_seed(
+                            cell_seed(h.seed, "table_4_7", "measure", name), i * 1000 + k, stream=7
+                        )
+                        res = h.run_skill(
+                            scene, skill, objects, {**fixed, **params}, {}, seed, setup, t_max=30.0
+                        )
+                        runs.append((bool(res.get("success")), skill_time(res)))
+                return {"runs": runs}
+
+            ready = which == "defaults" or len(learned[name]) == wanted[name]
+            data = h.cell(f"measure/{name}/{which}", measure, ready=ready)
+            row = table.setdefault(name, {})
+            if data is None:
+                row[which] = dict(pending_row)
+                return
+            runs = data["runs"]
+            times = [d for ok, d in runs if ok and d is not None]
+            row[which] = {
+                **mean_sd(times),
+                "success_rate": (sum(ok for ok, _ in runs) / len(runs)) if runs else None,
+            }
+            cells[f"measure/{name}/{which}"] = data
+
+        def measure_task_row(which: str) -> None:
+            """The whole task (seven steps, turn there and back) ``n_measure`` times, with the
+            defaults or with repetition 0's learned parameters of every skill (once all are learned)."""
+            all_learned = all(len(learned.get(n, [])) == wanted.get(n, -1) for n in skills)
+            params = {} if which == "defaults" else {n: v[0] for n, v in learned.items() if v}
+
+            def measure_task() -> dict[str, Any]:
+                runs = []
+                for k in range(n_measure):
+                    seed = trial_seed(cell_seed(h.seed, "table_4_7", "task"), k, stream=7)
+                    res = _run_task(h, scene, task_steps(params), seed)
+                    runs.append((bool(res.get("success")), res.get("duration")))
+                return {"runs": runs}
+
+            data = h.cell(f"measure/task/{which}", measure_task, ready=which == "defaults" or all_learned)
+            if data is None:
+                table.setdefault("task", {})[which] = dict(pending_row)
+                return
+            runs = data["runs"]
+            times = [d for ok, d in runs if ok and d is not None]
+            table.setdefault("task", {})[which] = {
+                **mean_sd(times),
+                "success_rate": sum(ok for ok, _ in runs) / len(runs) if runs else None,
+            }
+            cells[f"measure/task/{which}"] = data
+
+        measure_task_row("defaults")
+
+        # skill by skill: its defaults measured, its repetitions learned, its learned parameters
+        # measured, so that a run stopped part-way has whole rows for the skills it got through
+        for name in skills:
+            skill, objects, _fixed, setup = PROBLEMS[name]
             learned[name] = []
             wanted[name] = 0
+            measure_row(name, "defaults")
             for rep in range(reps):
                 cell = f"{name}/{rep}"
                 if not h.wants(cell):
@@ -154,72 +221,10 @@ def main() -> int:
                     continue
                 learned[name].append(data["best_parameters"])
                 cells[cell] = data
-        pending_row = {"n": 0, "mean": None, "sd": None, "success_rate": None, "pending": True}
-        table: dict[str, Any] = {}
-        for name in skills:
-            skill, objects, fixed, setup = PROBLEMS[name]
-            row: dict[str, Any] = {}
-            for which in ("defaults", "learned"):
-                sets = [{}] if which == "defaults" else learned.get(name, [])
-
-                def measure(
-                    sets: list[dict[str, Any]] = sets,
-                    name: str = name,
-                    skill: str = skill,
-                    objects: dict[str, str] = objects,
-                    fixed: dict[str, Any] = fixed,
-                    setup: list[dict[str, Any]] = setup,
-                ) -> dict[str, Any]:
-                    runs = []
-                    for i, params in enumerate(sets):
-                        for k in range(n_measure):
-                            seed = trial_seed(
-                                cell_seed(h.seed, "table_4_7", "measure", name), i * 1000 + k, stream=7
-                            )
-                            res = h.run_skill(
-                                scene, skill, objects, {**fixed, **params}, {}, seed, setup, t_max=30.0
-                            )
-                            runs.append((bool(res.get("success")), skill_time(res)))
-                    return {"runs": runs}
-
-                # the learned parameters are measured once every wanted repetition has learned them
-                ready = which == "defaults" or len(learned[name]) == wanted[name]
-                data = h.cell(f"measure/{name}/{which}", measure, ready=ready)
-                if data is None:
-                    row[which] = dict(pending_row)
-                    continue
-                runs = data["runs"]
-                times = [d for ok, d in runs if ok and d is not None]
-                row[which] = {
-                    **mean_sd(times),
-                    "success_rate": (sum(ok for ok, _ in runs) / len(runs)) if runs else None,
-                }
-                cells[f"measure/{name}/{which}"] = data
-            table[name] = row
+            measure_row(name, "learned")
+            row = table[name]
             print(f"{name}: defaults {row['defaults']} learned {row['learned']}", flush=True)
-        all_learned = all(len(learned[n]) == wanted[n] for n in skills)
-        for which in ("defaults", "learned"):
-            params = {} if which == "defaults" else {n: v[0] for n, v in learned.items() if v}
-
-            def measure_task(params: dict[str, Any] = params) -> dict[str, Any]:
-                runs = []
-                for k in range(n_measure):
-                    seed = trial_seed(cell_seed(h.seed, "table_4_7", "task"), k, stream=7)
-                    res = _run_task(h, scene, task_steps(params), seed)
-                    runs.append((bool(res.get("success")), res.get("duration")))
-                return {"runs": runs}
-
-            data = h.cell(f"measure/task/{which}", measure_task, ready=which == "defaults" or all_learned)
-            if data is None:
-                table.setdefault("task", {})[which] = dict(pending_row)
-                continue
-            runs = data["runs"]
-            times = [d for ok, d in runs if ok and d is not None]
-            table.setdefault("task", {})[which] = {
-                **mean_sd(times),
-                "success_rate": sum(ok for ok, _ in runs) / len(runs) if runs else None,
-            }
-            cells[f"measure/task/{which}"] = data
+        measure_task_row("learned")
         doc = {
             "thesis": {"columns": THESIS_COLUMNS, "rows": THESIS},
             "settings": {
