@@ -137,15 +137,20 @@ def test_two_agents_learn_what_one_does(tmp_path: Path) -> None:
     set-up trial: grab and insertion before the extraction) and the measurements are bit for bit
     those of one agent; a run may be resumed with another number of agents."""
     _, one = _table_4_7(tmp_path / "one", "--agents", "1")
-    code, part = _table_4_7(tmp_path / "two", "--agents", "2", "--max-cells", "1")
-    assert code == 4 and list(part["cells"]) == ["extraction/0"]
+    code, part = _table_4_7(tmp_path / "two", "--agents", "2", "--max-cells", "3")
+    # skill by skill: the task's and the skill's defaults, then its learning, on two agents
+    assert code == 4 and list(part["cells"]) == [
+        "measure/task/defaults",
+        "measure/extraction/defaults",
+        "extraction/0",
+    ]
     code, two = _table_4_7(tmp_path / "two", "--agents", "1", "--resume")  # accepted: same results
     assert code == 0 and two["progress"]["complete"]
     a, b = one["cells"]["extraction/0"], two["cells"]["extraction/0"]
     assert a["trials"] == b["trials"] == 2
     assert a["costs"] == b["costs"] and a["successes"] == b["successes"]
     assert a["best_parameters"] == b["best_parameters"]
-    for cell in ("measure/extraction/defaults", "measure/extraction/learned"):
+    for cell in ("measure/task/defaults", "measure/extraction/defaults", "measure/extraction/learned"):
         assert one["cells"][cell] == two["cells"][cell]
     # the number of agents is not part of the checkpoint's identity, every other setting is
     bad = subprocess.run(

@@ -151,7 +151,10 @@ def main() -> int:
                 for k in range(n_measure):
                     seed = trial_seed(cell_seed(h.seed, "table_4_7", "task"), k, stream=7)
                     res = _run_task(h, scene, task_steps(params), seed)
-                    runs.append((bool(res.get("success")), res.get("duration")))
+                    # whole control periods: the difference of two absolute robot times carries
+                    # their float rounding (1e-13 s), which is not the task's
+                    d = res.get("duration")
+                    runs.append((bool(res.get("success")), None if d is None else round(float(d), 6)))
                 return {"runs": runs}
 
             data = h.cell(f"measure/task/{which}", measure_task, ready=which == "defaults" or all_learned)
