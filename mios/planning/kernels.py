@@ -284,35 +284,6 @@ def pairing_warm(
     return total
 
 
-@nb.njit(**_INLINE)
-def _warm_pairing(
-    ht: Any,
-    present_mask: np.ndarray,
-    pool: Any,  # (u, v, p) rows of expanded states' solutions
-    row: int,  # the parent's row in the pool, -1 = none (start cold)
-    out_u: np.ndarray,
-    out_v: np.ndarray,
-    out_p: np.ndarray,
-) -> float:
-    q = max(row, 0)
-    owner = _owners_into(present_mask, ht[19])
-    return pairing_warm(
-        ht[15],
-        ht[16],
-        ht[18],
-        owner,
-        pool[0][q],
-        pool[1][q],
-        pool[2][q],
-        row >= 0,
-        out_u,
-        out_v,
-        out_p,
-        ht[20],
-        ht[21],
-    )
-
-
 @nb.njit(**_JIT)
 def _owners(present_mask: np.ndarray) -> np.ndarray:
     """Per part (of at most 63): the part mask of the present item that holds it, else 0."""
@@ -340,17 +311,6 @@ def _round_up(h: float, scale: float) -> float:
     if scale > 0.0:
         return np.ceil(h * scale - 1e-9) / scale
     return h
-
-
-@nb.njit(**_INLINE)
-def _present_masks(mask: int, part_mask: np.ndarray, out: np.ndarray) -> int:
-    """The part masks of the present items into ``out``; returns how many."""
-    k = 0
-    for i in range(part_mask.shape[0]):
-        if (mask >> i) & 1:
-            out[k] = part_mask[i]
-            k += 1
-    return k
 
 
 @nb.njit(**_INLINE)
@@ -493,17 +453,6 @@ def _grow(a: np.ndarray, cap: int) -> np.ndarray:
     return out
 
 
-@nb.njit(**_INLINE)
-def _push_grown(
-    hf: np.ndarray, hg: np.ndarray, ht: np.ndarray, hs: np.ndarray, n: int, f: float, g: float, t: int, s: int
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, int]:
-    """``_push``, doubling the heap's arrays first when they are full: the (maybe new) arrays and
-    the new size."""
-    if n == hf.shape[0]:
-        hf, hg, ht, hs = _grow(hf, 2 * n), _grow(hg, 2 * n), _grow(ht, 2 * n), _grow(hs, 2 * n)
-    return hf, hg, ht, hs, _push(hf, hg, ht, hs, n, f, g, t, s)
-
-
 @nb.njit(**_JIT)
 def astar_packed(
     ht: Any,  # the heuristic's table (module docstring)
@@ -555,6 +504,13 @@ def astar_packed(
         )
     # how much of h a slot knows: 0 nothing, 1 the cheap terms, 2 all (the same without pairing)
     m_mask, scale = ht[15], ht[4]
+    # the bound's tables and scratch, taken out of ht once (in the loop below, reading an array
+    # out of a tuple costs reference counting per evaluation)
+    n_eff, root_lb, nec_out_mask, nec_lb = ht[2], ht[3], ht[9], ht[10]
+    t_a, t_aw, t_b, t_bw = ht[11], ht[12], ht[13], ht[14]
+    m_w, nec_low, m_low, owner, wi, wf = ht[16], ht[17], ht[18], ht[19], ht[20], ht[21]
+    nwb = nw if hand_over > 0.0 else 0  # no hand-over cost: B and BW are moot (A ≤ B)
+    per = int(n_eff)
     staged = use_h and m_mask.shape[0] > 0
     # the pairing bound's solutions of expanded states (pool rows), to warm-start their successors'
     n_m = m_mask.shape[0]
@@ -598,212 +554,421 @@ def astar_packed(
     b_cost = np.empty(256)
     b_rows = np.empty((256, nw), dtype=np.int64)
     l_key, l_stamp, l_idx = _local_table(b_code, 0, -1)
-    while n_heap > 0:
-        key, g_push, slot = hf[0], hg[0], hs[0]
-        n_heap = _pop(hf, hg, htie, hs, n_heap)
-        gc = s_g[slot]
-        if s_closed[slot] or g_push > gc:
-            continue
-        code, mask = s_code[slot], s_mask[slot]
-        if mask & goal_bit:
-            goal_slot = slot
-            break
-        if s_stage[slot] < 2:  # h lazily: the cheap terms first, the pairing bound only if needed
-            hv = 0.0
-            if use_h:
-                if s_stage[slot] == 1:
-                    hv = s_h[slot]
-                else:
-                    hv = state_bound(
-                        ht, code, mask, bits, track, part_mask, sc_present, sc_builder, sc_pmask, not staged
-                    )
-                if staged and s_stage[slot] == 0:
+    # The loop is two nested loops so that no array is ever re-bound inside the hot one: numba
+    # keeps a reference count per array variable, and an array re-bound anywhere in a loop (when
+    # it grows) costs two atomic updates per iteration of that loop, for every such array (that
+    # was about half of the search's time). The inner loop pops, evaluates and expands states;
+    # when something is too small it stops (before changing anything it cannot redo) and the
+    # outer loop grows it: the step buffer and its local table when an expansion's steps do not
+    # fit (the expansion is then done again: ``resume``), the slots, hash table and heap when
+    # an expansion's new states might not fit, the pool before a state is popped.
+    resume = -1  # a popped (closed) state whose expansion is to be done again after growing
+    need = 0  # rows the aborted expansion needed
+    grow_buf = False
+    stamp = 0  # the local table's stamp: one per enumeration of a state's steps
+    done = False
+    while not done:
+        if grow_buf:
+            n2 = 2 * b_code.shape[0]
+            b_code, b_mask, b_cost = np.empty(n2, dtype=np.int64), np.empty(n2, dtype=np.int64), np.empty(n2)
+            b_rows = np.empty((n2, nw), dtype=np.int64)
+            l_key, l_stamp, l_idx = _local_table(b_code, 0, -1)
+            grow_buf = False
+        if n_slots + need > s_g.shape[0]:
+            cap = s_g.shape[0]
+            while cap < n_slots + need:
+                cap *= 2
+            s_g, s_h, s_closed = _grow(s_g, cap), _grow(s_h, cap), _grow(s_closed, cap)
+            s_code, s_mask, parents = _grow(s_code, cap), _grow(s_mask, cap), _grow(parents, cap)
+            rows, s_stage, pool_of = _grow(rows, cap), _grow(s_stage, cap), _grow(pool_of, cap)
+        while 2 * (n_slots + need) > keys.shape[0]:
+            keys, vals = _rehash(keys, vals)
+        if n_heap + need + 1 > hf.shape[0]:
+            cap = hf.shape[0]
+            while cap < n_heap + need + 1:
+                cap *= 2
+            hf, hg, htie, hs = _grow(hf, cap), _grow(hg, cap), _grow(htie, cap), _grow(hs, cap)
+        if staged and n_pool == pool_u.shape[0]:
+            pool_u, pool_v = _grow(pool_u, 2 * n_pool), _grow(pool_v, 2 * n_pool)
+            pool_p = _grow(pool_p, 2 * n_pool)
+        need = 0
+        while True:  # the hot loop: nothing in it re-binds an array
+            if resume >= 0:
+                slot = resume
+                resume = -1
+            else:
+                if n_heap == 0:
+                    done = True
+                    break
+                if staged and n_pool == pool_u.shape[0]:
+                    break  # the pool must have a row for the next expanded state: grow it first
+                key, g_push, slot = hf[0], hg[0], hs[0]
+                n_heap = _pop(hf, hg, htie, hs, n_heap)
+                gc = s_g[slot]
+                if s_closed[slot] or g_push > gc:
+                    continue
+                code, mask = s_code[slot], s_mask[slot]
+                if mask & goal_bit:
+                    goal_slot = slot
+                    done = True
+                    break
+                if use_h:  # per part, the part mask of the present item holding it (_owners_into)
+                    for zi in range(64):
+                        owner[zi] = 0
+                    for zi in range(n_items):
+                        if (mask >> zi) & 1:
+                            zm = part_mask[zi]
+                            zb = zm
+                            while zb:
+                                zl = zb & -zb
+                                owner[_DEBRUIJN_INDEX[((zl * _DEBRUIJN) >> 58) & 63]] = zm
+                                zb ^= zl
+                if s_stage[slot] < 2:  # h lazily: the cheap terms first, the pairing bound if needed
+                    hv = 0.0
+                    if use_h:
+                        if s_stage[slot] == 1:
+                            hv = s_h[slot]
+                        else:  # critical_path_bound's cheap terms, written out (see above)
+                            for zi in range(n_items):
+                                t_a[zi] = inf
+                                t_aw[zi] = inf
+                                for zw in range(nwb):
+                                    t_b[zw, zi] = inf
+                                    t_bw[zw, zi] = inf
+                            for zi in range(n_items):
+                                if (mask >> zi) & 1:
+                                    t_a[zi] = 0.0
+                                    t_aw[zi] = 0.0
+                                    zv = (code >> (bits * zi)) & field if track else 1
+                                    zbld = zv - 2 if zv >= 2 else -1
+                                    for zw in range(nwb):
+                                        if zbld < 0 or zbld == zw:
+                                            t_b[zw, zi] = 0.0
+                                            t_bw[zw, zi] = 0.0
+                            for za in range(n_act):
+                                zo = act_out[za]
+                                zm_a = 0.0
+                                zs_a = 0.0
+                                for zx in range(kin):
+                                    zj = act_in[za, zx]
+                                    if zj < 0:
+                                        break
+                                    if t_a[zj] > zm_a:
+                                        zm_a = t_a[zj]
+                                    zs_a += t_aw[zj]
+                                if zm_a == inf:
+                                    continue
+                                for zw in range(nw):
+                                    zc = cost[zw, za]
+                                    if zc == inf:
+                                        continue
+                                    zb1 = zc + hand_over + zm_a
+                                    zbw1 = zc + hand_over + zs_a
+                                    if nwb > 0 and not sneed[zw, za]:
+                                        zm_b = 0.0
+                                        zs_b = 0.0
+                                        for zx in range(kin):
+                                            zj = act_in[za, zx]
+                                            if zj < 0:
+                                                break
+                                            if t_b[zw, zj] > zm_b:
+                                                zm_b = t_b[zw, zj]
+                                            zs_b += t_bw[zw, zj]
+                                        if zc + zm_b < zb1:
+                                            zb1 = zc + zm_b
+                                        if zc + zs_b < zbw1:
+                                            zbw1 = zc + zs_b
+                                    if nwb > 0:
+                                        if zb1 < t_b[zw, zo]:
+                                            t_b[zw, zo] = zb1
+                                        if zbw1 < t_bw[zw, zo]:
+                                            t_bw[zw, zo] = zbw1
+                                    if zb1 < t_a[zo]:
+                                        t_a[zo] = zb1
+                                    if zbw1 < t_aw[zo]:
+                                        t_aw[zo] = zbw1
+                            hv = t_a[goal]
+                            if hv < inf:
+                                zh = t_aw[goal] / n_eff
+                                if zh > hv:
+                                    hv = zh
+                                zk = 0
+                                zh = root_lb
+                                for zx in range(nec_out_mask.shape[0]):
+                                    zom = nec_out_mask[zx]
+                                    if owner[nec_low[zx]] & zom == zom:
+                                        continue
+                                    if zk % per == 0:
+                                        zh += nec_lb[zx]
+                                    zk += 1
+                                if zh > hv:
+                                    hv = zh
+                                hv = _round_up(hv, scale)
+                        if staged and s_stage[slot] == 0:
+                            s_h[slot] = hv
+                            s_stage[slot] = 1
+                            if gc + hv > key:  # pushed with a lower bound: back in with a better one
+                                n_heap = _push(
+                                    hf, hg, htie, hs, n_heap, gc + hv, gc, tie, slot
+                                )  # room: one popped
+                                tie += 1
+                                continue
                     s_h[slot] = hv
-                    s_stage[slot] = 1
-                    if gc + hv > key:  # pushed with a lower bound: back in with a better one
-                        f_in = gc + hv
-                        hf, hg, htie, hs, n_heap = _push_grown(hf, hg, htie, hs, n_heap, f_in, gc, tie, slot)
-                        tie += 1
-                        continue
-                if staged and hv < inf:  # the pairing bound, warm-started from the best parent's
+                    pair = staged and hv < inf
+                    if not pair:
+                        s_stage[slot] = 2
+                        if gc + hv > key:
+                            n_heap = _push(
+                                hf, hg, htie, hs, n_heap, gc + hv, gc, tie, slot
+                            )  # room: one popped
+                            tie += 1
+                            continue
+                else:  # evaluated in full before; its pairing solution is needed again unless at hand
+                    pair = staged and scratch_slot != slot
+                if pair:
+                    # the pairing bound (pairing_warm, written out here: a call with its arrays costs
+                    # reference counting per call), warm-started from the best parent's solution;
+                    # the solution goes to o_u, o_v, o_p (rows: wi[0] the remaining actions, wi[1]
+                    # global → 1-based local index, wi[2] p, wi[3] way, wi[4] used, wi[5] matched;
+                    # wf[0] u, wf[1] v, wf[2] minv)
                     par = parents[slot]
-                    k = _present_masks(mask, part_mask, sc_pmask)
                     pl = pool_of[par] if par >= 0 else -1
-                    pool = (pool_u, pool_v, pool_p)
-                    hm = _warm_pairing(ht, sc_pmask[:k], pool, pl, o_u, o_v, o_p)
+                    zn = 0
+                    for zx in range(n_m):
+                        zom = m_mask[zx]
+                        o_p[zx] = -1
+                        wi[1, zx] = 0
+                        if owner[m_low[zx]] & zom != zom:  # not applied
+                            wi[0, zn] = zx
+                            zn += 1
+                            wi[1, zx] = zn
+                    hm = 0.0
+                    if zn > 0:
+                        for zj in range(zn + 1):
+                            wf[0, zj] = 0.0
+                            wf[1, zj] = 0.0
+                            wi[2, zj] = 0
+                            wi[3, zj] = 0
+                            wi[5, zj] = 0
+                        if pl >= 0:
+                            for zk in range(1, zn + 1):
+                                zx = wi[0, zk - 1]
+                                wf[0, zk] = pool_u[pl, zx]
+                                wf[1, zk] = pool_v[pl, zx]
+                                zpp = pool_p[pl, zx]
+                                if zpp >= 0 and wi[1, zpp] > 0:
+                                    wi[2, zk] = wi[1, zpp]
+                                    wi[5, wi[2, zk]] = 1
+                        for zi in range(1, zn + 1):
+                            if wi[5, zi]:
+                                continue
+                            wi[2, 0] = zi
+                            zj0 = 0
+                            for zj in range(zn + 1):
+                                wf[2, zj] = inf
+                                wi[4, zj] = 0
+                            while True:
+                                wi[4, zj0] = 1
+                                zi0 = wi[2, zj0]
+                                zdelta = inf
+                                zj1 = 0
+                                zri = wi[0, zi0 - 1]
+                                for zj in range(1, zn + 1):
+                                    if not wi[4, zj]:
+                                        zcur = m_w[zri, wi[0, zj - 1]] - wf[0, zi0] - wf[1, zj]
+                                        if zcur < wf[2, zj]:
+                                            wf[2, zj] = zcur
+                                            wi[3, zj] = zj0
+                                        if wf[2, zj] < zdelta:
+                                            zdelta = wf[2, zj]
+                                            zj1 = zj
+                                for zj in range(zn + 1):
+                                    if wi[4, zj]:
+                                        wf[0, wi[2, zj]] += zdelta
+                                        wf[1, zj] -= zdelta
+                                    else:
+                                        wf[2, zj] -= zdelta
+                                zj0 = zj1
+                                if wi[2, zj0] == 0:
+                                    break
+                            while True:
+                                zj1 = wi[3, zj0]
+                                wi[2, zj0] = wi[2, zj1]
+                                zj0 = zj1
+                                if zj0 == 0:
+                                    break
+                        for zj in range(1, zn + 1):
+                            zx = wi[0, zj - 1]
+                            zr = wi[0, wi[2, zj] - 1]
+                            hm += m_w[zr, zx]
+                            o_u[zx] = wf[0, zj]
+                            o_v[zx] = wf[1, zj]
+                            o_p[zx] = zr
                     scratch_slot = slot
-                    hm = _round_up(hm, scale)
-                    if hm > hv:
-                        hv = hm
-            s_h[slot] = hv
-            s_stage[slot] = 2
-            if gc + hv > key:
-                hf, hg, htie, hs, n_heap = _push_grown(hf, hg, htie, hs, n_heap, gc + hv, gc, tie, slot)
-                tie += 1
-                continue
-        hv = s_h[slot]
-        s_closed[slot] = True
-        expanded += 1
-        if max_expanded >= 0 and expanded > max_expanded:
-            status[0] = 2
-            break
-        if staged:  # keep this state's pairing solution for its successors
-            if n_pool == pool_u.shape[0]:
-                pool_u, pool_v, pool_p = (
-                    _grow(pool_u, 2 * n_pool),
-                    _grow(pool_v, 2 * n_pool),
-                    _grow(pool_p, 2 * n_pool),
-                )
-            if scratch_slot == slot:
-                pool_u[n_pool], pool_v[n_pool], pool_p[n_pool] = o_u, o_v, o_p
-            else:
-                par = parents[slot]
-                k = _present_masks(mask, part_mask, sc_pmask)
-                pl = pool_of[par] if par >= 0 else -1
-                pool = (pool_u, pool_v, pool_p)
-                _warm_pairing(ht, sc_pmask[:k], pool, pl, pool_u[n_pool], pool_v[n_pool], pool_p[n_pool])
-            pool_of[slot] = n_pool
-            n_pool += 1
-        f_here = gc + hv
-        # applicable actions and their per-agent costs in this state
-        n_app = 0
-        for a in range(n_act):
-            if mask & inmask[a] == inmask[a]:
-                app[n_app] = a
-                for w in range(nw):
-                    c = cost[w, a]
-                    if c < inf:
-                        need = sneed[w, a]
-                        if track and not need:
-                            for x in range(kin):
-                                j = act_in[a, x]
-                                if j < 0:
-                                    break
-                                v = (code >> (bits * j)) & field
-                                if v >= 2 and v - 2 != w:
-                                    need = True
-                                    break
-                        if need:
-                            c += hand_over
-                    opt_c[n_app, w] = c
-                n_app += 1
-        # every step: choices (position k in app, agent w) with k increasing, agents distinct
-        n_buf = 0
-        d = 0
-        st_k[0] = 0
-        st_w[0] = -1
-        while d >= 0:
-            k = st_k[d]
-            w = st_w[d] + 1
-            found = False
-            while k < n_app:
-                if inmask[app[k]] & u_in[d] == 0:
-                    while w < nw:
-                        if not (u_ag[d] >> w) & 1 and opt_c[k, w] < inf:
-                            found = True
+                    if s_stage[slot] < 2:
+                        hm = _round_up(hm, scale)
+                        if hm > hv:
+                            hv = hm
+                        s_h[slot] = hv
+                        s_stage[slot] = 2
+                        if gc + hv > key:
+                            n_heap = _push(
+                                hf, hg, htie, hs, n_heap, gc + hv, gc, tie, slot
+                            )  # room: one popped
+                            tie += 1
+                            continue
+                s_closed[slot] = True
+                expanded += 1
+                if max_expanded >= 0 and expanded > max_expanded:
+                    status[0] = 2
+                    done = True
+                    break
+                if staged:  # keep this state's pairing solution (in o_u, o_v, o_p) for its successors
+                    pool_u[n_pool], pool_v[n_pool], pool_p[n_pool] = o_u, o_v, o_p
+                    pool_of[slot] = n_pool
+                    n_pool += 1
+            gc, hv = s_g[slot], s_h[slot]
+            code, mask = s_code[slot], s_mask[slot]
+            f_here = gc + hv
+            # applicable actions and their per-agent costs in this state
+            n_app = 0
+            for a in range(n_act):
+                if mask & inmask[a] == inmask[a]:
+                    app[n_app] = a
+                    for w in range(nw):
+                        c = cost[w, a]
+                        if c < inf:
+                            need_ho = sneed[w, a]
+                            if track and not need_ho:
+                                for x in range(kin):
+                                    j = act_in[a, x]
+                                    if j < 0:
+                                        break
+                                    v = (code >> (bits * j)) & field
+                                    if v >= 2 and v - 2 != w:
+                                        need_ho = True
+                                        break
+                            if need_ho:
+                                c += hand_over
+                        opt_c[n_app, w] = c
+                    n_app += 1
+            # every step: choices (position k in app, agent w) with k increasing, agents distinct
+            n_buf = 0
+            stamp += 1
+            overflow = False
+            d = 0
+            st_k[0] = 0
+            st_w[0] = -1
+            while d >= 0:
+                k = st_k[d]
+                w = st_w[d] + 1
+                found = False
+                while k < n_app:
+                    if inmask[app[k]] & u_in[d] == 0:
+                        while w < nw:
+                            if not (u_ag[d] >> w) & 1 and opt_c[k, w] < inf:
+                                found = True
+                                break
+                            w += 1
+                        if found:
                             break
-                        w += 1
-                    if found:
-                        break
-                k += 1
-                w = 0
-            if not found:
-                d -= 1
-                continue
-            st_k[d] = k
-            st_w[d] = w
-            a = app[k]
-            o = act_out[a]
-            c = opt_c[k, w]
-            u_in[d + 1] = u_in[d] | inmask[a]
-            u_field[d + 1] = u_field[d] | infield[a]
-            u_ag[d + 1] = u_ag[d] | (np.int64(1) << w)
-            a_code[d + 1] = a_code[d] | (np.int64(2 + w if track else 1) << (bits * o))
-            a_mask[d + 1] = a_mask[d] | (np.int64(1) << o)
-            c_max[d + 1] = c if c > c_max[d] else c_max[d]
-            emit = True
-            if prune:  # dominated: an idle agent could add a needed action within the step's cost
-                for k2 in range(n_app):
-                    a2 = app[k2]
-                    if not necessary[a2] or inmask[a2] & u_in[d + 1]:
-                        continue
-                    for w2 in range(nw):
-                        if opt_c[k2, w2] <= c_max[d + 1] and not (u_ag[d + 1] >> w2) & 1:
-                            emit = False
+                    k += 1
+                    w = 0
+                if not found:
+                    d -= 1
+                    continue
+                st_k[d] = k
+                st_w[d] = w
+                a = app[k]
+                o = act_out[a]
+                c = opt_c[k, w]
+                u_in[d + 1] = u_in[d] | inmask[a]
+                u_field[d + 1] = u_field[d] | infield[a]
+                u_ag[d + 1] = u_ag[d] | (np.int64(1) << w)
+                a_code[d + 1] = a_code[d] | (np.int64(2 + w if track else 1) << (bits * o))
+                a_mask[d + 1] = a_mask[d] | (np.int64(1) << o)
+                c_max[d + 1] = c if c > c_max[d] else c_max[d]
+                emit = True
+                if prune:  # dominated: an idle agent could add a needed action within the step's cost
+                    for k2 in range(n_app):
+                        a2 = app[k2]
+                        if not necessary[a2] or inmask[a2] & u_in[d + 1]:
+                            continue
+                        for w2 in range(nw):
+                            if opt_c[k2, w2] <= c_max[d + 1] and not (u_ag[d + 1] >> w2) & 1:
+                                emit = False
+                                break
+                        if not emit:
                             break
-                    if not emit:
-                        break
-            if emit:  # into this expansion's buffer, one row per distinct next state
-                code2 = (code & ~u_field[d + 1]) | a_code[d + 1]
-                c2 = c_max[d + 1]
-                x = -1
-                if dedupe:
-                    cell = _cell_stamped(l_key, l_stamp, expanded, code2)
-                    if l_stamp[cell] == expanded:
-                        x = l_idx[cell]
-                        if c2 >= b_cost[x]:
-                            x = -2  # a step at least as dear to the same state: nothing to keep
-                if x == -1:  # a new row
-                    if n_buf == b_code.shape[0]:
-                        b_code, b_mask, b_cost = (
-                            _grow(b_code, 2 * n_buf),
-                            _grow(b_mask, 2 * n_buf),
-                            _grow(b_cost, 2 * n_buf),
-                        )
-                        b_rows = _grow(b_rows, 2 * n_buf)
-                        if dedupe:
-                            l_key, l_stamp, l_idx = _local_table(b_code, n_buf, expanded)
-                    x = n_buf
-                    n_buf += 1
+                if emit:  # into this expansion's buffer, one row per distinct next state
+                    code2 = (code & ~u_field[d + 1]) | a_code[d + 1]
+                    c2 = c_max[d + 1]
+                    x = -1
                     if dedupe:
-                        cell = _cell_stamped(l_key, l_stamp, expanded, code2)
-                        l_key[cell], l_stamp[cell], l_idx[cell] = code2, expanded, x
-                    b_code[x] = code2
-                    b_mask[x] = (mask & ~u_in[d + 1]) | a_mask[d + 1]
-                if x >= 0:
-                    b_cost[x] = c2
-                    for y in range(nw):
-                        b_rows[x, y] = -1
-                    for y in range(d + 1):
-                        b_rows[x, st_w[y]] = app[st_k[y]]
-            if d + 1 < nw:
-                d += 1
-                st_k[d] = k + 1
-                st_w[d] = -1
-        for x in range(n_buf):
-            generated += 1
-            code2 = b_code[x]
-            g2 = gc + b_cost[x]
-            cell = _cell(keys, code2)
-            if keys[cell] == code2:
-                slot2 = vals[cell]
-            else:
-                if n_slots == s_g.shape[0]:
-                    cap = 2 * n_slots
-                    s_g, s_h, s_closed = _grow(s_g, cap), _grow(s_h, cap), _grow(s_closed, cap)
-                    s_code, s_mask, parents = _grow(s_code, cap), _grow(s_mask, cap), _grow(parents, cap)
-                    rows, s_stage, pool_of = _grow(rows, cap), _grow(s_stage, cap), _grow(pool_of, cap)
-                slot2 = n_slots
-                n_slots += 1
-                keys[cell], vals[cell] = code2, slot2
-                if 2 * n_slots > keys.shape[0]:
-                    keys, vals = _rehash(keys, vals)
-                s_g[slot2] = inf
-                s_h[slot2] = 0.0
-                s_stage[slot2] = 0
-                pool_of[slot2] = -1
-                s_closed[slot2] = False
-                s_code[slot2] = code2
-                s_mask[slot2] = b_mask[x]
-            if g2 < s_g[slot2] and not s_closed[slot2]:
-                s_g[slot2] = g2
-                parents[slot2] = slot
-                rows[slot2] = b_rows[x]
-                f2 = g2 + s_h[slot2]  # s_h is 0 or a lower bound until evaluated in full
-                if s_stage[slot2] < 2 and f_here > f2:
-                    f2 = f_here
-                hf, hg, htie, hs, n_heap = _push_grown(hf, hg, htie, hs, n_heap, f2, g2, tie, slot2)
-                tie += 1
+                        cell = _cell_stamped(l_key, l_stamp, stamp, code2)
+                        if l_stamp[cell] == stamp:
+                            x = l_idx[cell]
+                            if c2 >= b_cost[x]:
+                                x = -2  # a step at least as dear to the same state: nothing to keep
+                    if x == -1:  # a new row
+                        if n_buf == b_code.shape[0]:
+                            overflow = True
+                            break
+                        x = n_buf
+                        n_buf += 1
+                        if dedupe:
+                            l_key[cell], l_stamp[cell], l_idx[cell] = code2, stamp, x
+                        b_code[x] = code2
+                        b_mask[x] = (mask & ~u_in[d + 1]) | a_mask[d + 1]
+                    if x >= 0:
+                        b_cost[x] = c2
+                        for y in range(nw):
+                            b_rows[x, y] = -1
+                        for y in range(d + 1):
+                            b_rows[x, st_w[y]] = app[st_k[y]]
+                if d + 1 < nw:
+                    d += 1
+                    st_k[d] = k + 1
+                    st_w[d] = -1
+            if overflow:  # the steps do not fit the buffer: grow it, then expand this state again
+                resume = slot
+                grow_buf = True
+                break
+            if (
+                n_slots + n_buf > s_g.shape[0]
+                or 2 * (n_slots + n_buf) > keys.shape[0]
+                or n_heap + n_buf > hf.shape[0]
+            ):  # the new states might not fit: grow, then expand this state again
+                resume = slot
+                need = n_buf
+                break
+            for x in range(n_buf):
+                generated += 1
+                code2 = b_code[x]
+                g2 = gc + b_cost[x]
+                cell = _cell(keys, code2)
+                if keys[cell] == code2:
+                    slot2 = vals[cell]
+                else:
+                    slot2 = n_slots
+                    n_slots += 1
+                    keys[cell], vals[cell] = code2, slot2
+                    s_g[slot2] = inf
+                    s_h[slot2] = 0.0
+                    s_stage[slot2] = 0
+                    pool_of[slot2] = -1
+                    s_closed[slot2] = False
+                    s_code[slot2] = code2
+                    s_mask[slot2] = b_mask[x]
+                if g2 < s_g[slot2] and not s_closed[slot2]:
+                    s_g[slot2] = g2
+                    parents[slot2] = slot
+                    rows[slot2] = b_rows[x]
+                    f2 = g2 + s_h[slot2]  # s_h is 0 or a lower bound until evaluated in full
+                    if s_stage[slot2] < 2 and f_here > f2:
+                        f2 = f_here
+                    n_heap = _push(hf, hg, htie, hs, n_heap, f2, g2, tie, slot2)
+                    tie += 1
     if goal_slot < 0:
         if status[0] == 0:
             status[0] = 1
