@@ -30,7 +30,16 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from harness import Harness, cell_seed, common_parser, finite, insertion_problem, mean_sd, partial_note
+from harness import (
+    Harness,
+    cell_seed,
+    common_parser,
+    finite,
+    insertion_problem,
+    mean_sd,
+    partial_note,
+    trial_timing,
+)
 
 from services.learning.engine import trial_seed
 
@@ -90,7 +99,7 @@ def main() -> int:
     skills = args.skills.split(",")
     cells: dict[str, Any] = {}
     learned: dict[str, list[dict[str, Any]]] = {}
-    with Harness("table_4_7", args) as h:
+    with Harness("table_4_7", args, agents_free=True) as h:
         scene, _ = h.scene_for(SCENE)
         if not h.available("task_board", scene, "cmaes"):
             return h.finish({"thesis": THESIS})
@@ -137,6 +146,7 @@ def main() -> int:
                         "best_parameters": dict(summary.get("best_parameters") or {}),
                         "best_source": summary.get("best_source"),
                         "wall_s": summary["wall_s"],
+                        "timing": trial_timing(tr),
                     }
 
                 data = h.cell(cell, learn)
@@ -169,7 +179,7 @@ def main() -> int:
                             res = h.run_skill(
                                 scene, skill, objects, {**fixed, **params}, {}, seed, setup, t_max=30.0
                             )
-                            runs.append((bool(res.get("success")), res.get("duration")))
+                            runs.append((bool(res.get("success")), skill_time(res)))
                     return {"runs": runs}
 
                 # the learned parameters are measured once every wanted repetition has learned them
@@ -223,6 +233,13 @@ def main() -> int:
             "cells": cells,
         }
         return h.finish(doc, plot)
+
+
+def skill_time(res: dict[str, Any]) -> float | None:
+    """A skill's execution time as the learning cost counts it (its ``time`` term: first cycle to
+    termination, in control periods), the task's duration where there is none."""
+    t = (res.get("cost") or {}).get("time")
+    return float(t) if t is not None else res.get("duration")
 
 
 def _run_task(h: Harness, scene: str, steps: list[dict[str, Any]], seed: int) -> dict[str, Any]:
