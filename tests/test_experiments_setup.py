@@ -173,3 +173,47 @@ def test_two_agents_learn_what_one_does(tmp_path: Path) -> None:
         check=False,
     )
     assert bad.returncode != 0 and "skills" in bad.stdout + bad.stderr
+
+
+def test_trial_time_script_splits_a_trials_wall_time(tmp_path: Path) -> None:
+    """``scripts/experiments/trial_time.py`` over real daemons: per problem the reset, the task and
+    the robot time; one against two daemons on the same trials, with the same results."""
+    root = Path(__file__).resolve().parent.parent
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "scripts/experiments/trial_time.py",
+            "--trials",
+            "2",
+            "--problems",
+            "board-move,key",
+            "--parallel",
+            "key",
+            "--out",
+            str(tmp_path),
+        ],
+        cwd=root,
+        env={**os.environ, "PYTHONPATH": "."},
+        capture_output=True,
+        text=True,
+        timeout=600,
+        check=False,
+    )
+    assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
+    doc = json.loads((tmp_path / "trial_time.json").read_text())
+    for name in ("board-move", "key"):
+        m = doc["problems"][name]
+        assert m["trials"] == 2 == len(m["rows"]) and m["successes"] == 2  # the defaults succeed
+        assert 0 < m["reset_s_mean"] < m["total_s_mean"] and m["run_s_mean"] > 0
+        assert 0.5 < m["robot_s_mean"] < 10 and m["us_per_robot_ms"] > 0
+    assert doc["parallel"]["same_results"] is True and doc["parallel"]["throughput_ratio"] > 0
+    bad = subprocess.run(
+        [sys.executable, "scripts/experiments/trial_time.py", "--problems", "nope"],
+        cwd=root,
+        env={**os.environ, "PYTHONPATH": "."},
+        capture_output=True,
+        text=True,
+        timeout=60,
+        check=False,
+    )
+    assert bad.returncode != 0 and "nope" in bad.stderr and "board-move" in bad.stderr

@@ -247,7 +247,9 @@ def main() -> int:
                             "robot_success": bool(res.get("success")),
                             "physics": phys,
                             "setup_failed": bool(res.get("setup_failed")),
-                            "time_s": res.get("duration"),
+                            # the skill's execution time (its time term: first cycle to termination,
+                            # whole control periods), the same with or without set-up skills
+                            "time_s": terms.get("time", res.get("duration")),
                             "contact_torque_Nm": terms.get("contact_torque"),
                         }
                     )
