@@ -22,6 +22,7 @@ RANKS: dict[str, int] = {
     "mios.types": 1,
     "mios.codec": 1,
     "mios.config": 1,
+    "mios.jit": 1,  # the kernels' dispatch-free entry points (numba only)
     "mios.model": 2,
     "mios.control": 2,
     "mios.body": 3,

@@ -22,6 +22,7 @@ from mios.body.protocol import GripperStatus
 from mios.body.scenes.base import ENV_CONAFFINITY, HELD_CONAFFINITY
 from mios.control.command import GripperRequest
 from mios.errors import ValidationError
+from mios.jit import entry
 from mios.model.assets import FINGER_JOINTS
 
 WIDTH_MAX_M = 0.08
@@ -38,6 +39,13 @@ class SimGripper:
         j1, j2 = (model.joint(n).id for n in FINGER_JOINTS)
         self._q = (model.jnt_qposadr[j1], model.jnt_qposadr[j2])
         self._v = (model.jnt_dofadr[j1], model.jnt_dofadr[j2])
+        # the finger rows, read every cycle: a view of this data's qpos (MuJoCo's arrays live as
+        # long as the data; each ``data.qpos`` access builds a new array object, ~0.3 µs)
+        self._qpos, self._qvel, self._ctrl = data.qpos, data.qvel, data.ctrl
+        self._qij = (int(self._q[0]), int(self._q[1]))
+        self._vij = (int(self._v[0]), int(self._v[1]))
+        self._act_i = int(self._act)
+        self._dt_s = float(model.opt.timestep)
         self._finger_bodies = {model.body("panda_leftfinger").id, model.body("panda_rightfinger").id}
         self._hand = model.body("panda_hand").id
         self._stiffen_finger_coupling()
@@ -58,6 +66,8 @@ class SimGripper:
         self._held: int | None = None  # the held object's body
         # views into MuJoCo's arrays that stay valid for the model's life (not the efc arena)
         self._views = (data.eq_active, data.xpos, data.xmat, model.eq_data)
+        # efc_force is re-fetched each cycle (its size changes with the contacts), same type
+        self._k_slip = entry(gk.slip_step, data.efc_force, *self._views, self._blk)
         self._req: GripperRequest | None = None
         self._target = 0.0  # servo set-point per finger, m
         self._goal = 0.0
@@ -82,7 +92,8 @@ class SimGripper:
                 m.eq_solref[eq] = FINGER_COUPLING_SOLREF
 
     def width(self) -> float:
-        return float(self.d.qpos[self._q[0]] + self.d.qpos[self._q[1]])
+        q, (i, j) = self._qpos, self._qij
+        return float(q[i] + q[j])
 
     def reset(self, width_m: float, grasped: str | None, grasp_force_N: float = GRIPPER_FORCE_MAX_N) -> None:
         half = width_m / 2
@@ -232,7 +243,7 @@ class SimGripper:
         if self._held is None:
             return
         active, xpos, xmat, eq_data = self._views
-        if gk.slip_step(self.d.efc_force, active, xpos, xmat, eq_data, self._blk) == gk.LOST:
+        if self._k_slip(self.d.efc_force, active, xpos, xmat, eq_data, self._blk) == gk.LOST:
             self._lose()
 
     def _lose(self) -> None:
@@ -295,14 +306,15 @@ class SimGripper:
         self._hold()
         req = self._req
         if req is not None:
-            dmax = req.speed_mps / 2 * self.m.opt.timestep
-            self._target += float(np.clip(self._goal - self._target, -dmax, dmax))
-            v = abs(self.d.qvel[self._v[0]]) + abs(self.d.qvel[self._v[1]])
+            dmax = req.speed_mps / 2 * self._dt_s
+            self._target += min(max(self._goal - self._target, -dmax), dmax)
+            qv, (i, j) = self._qvel, self._vij
+            v = abs(qv[i]) + abs(qv[j])
             arrived = abs(self._target - self._goal) < 1e-9
             self._stall = self._stall + 1 if v < STALL_SPEED_MPS and (arrived or req.action == "grasp") else 0
             if self._stall >= STALL_CYCLES and (arrived or self._target_blocked()):
                 self._finish(req)
-        self.d.ctrl[self._act] = self._target
+        self._ctrl[self._act_i] = self._target
 
     def _target_blocked(self) -> bool:
         return abs(self._target - self.d.qpos[self._q[0]]) > 0.001

@@ -33,6 +33,7 @@ from mios.body.scenes.base import all_params, describe_params, resolve_params
 from mios.body.sensing import ForceSensing
 from mios.control.command import GripperRequest
 from mios.errors import BodyError
+from mios.jit import entry
 from mios.model.assets import ARM_JOINTS
 from mios.model.panda import DQ_MAX_RADPS, TAU_MAX_NM
 from mios.types import N_JOINTS, Percept, Vec
@@ -116,6 +117,22 @@ class MujocoBody:
         self._qpos_arm, self._qvel_arm = d.qpos[a : a + N_JOINTS], d.qvel[:N_JOINTS]
         self._qfrc_c_arm, self._qfrc_a_arm = d.qfrc_constraint[:N_JOINTS], d.qfrc_applied[:N_JOINTS]
         self._ctrl_arm = d.ctrl[:N_JOINTS]
+        self._qacc, self._qvel = d.qacc, d.qvel  # whole rows, for the after-step checks
+        # the three arm kernels' entry points for exactly these buffers (mios.jit: no per-call
+        # type dispatch); the percept arrays are bound by type, from the body's scratch percept
+        p = self._scratch
+        self._k_read_arm = entry(
+            arm_kernels.read_arm, self._qpos_arm, self._qvel_arm, self._qfrc_c_arm, self._qfrc_a_arm,
+            self._xfrc_tau, False, False, self._tau_cmd, p.q, p.dq, p.tau_J, self._tau_true,
+        )  # fmt: skip
+        self._k_command_arm = entry(
+            arm_kernels.command_arm, self._tau_cmd, self._tau_prev, TAU_RATE_MAX_NMPS * DT_S, TAU_MAX_NM,
+            False, self._tau_cmd, self._ctrl_arm,
+        )  # fmt: skip
+        self._k_after_step = entry(
+            arm_kernels.after_step, True, self._qpos_arm, self._qvel_arm, self._q_lo, self._q_hi,
+            DQ_MAX_RADPS, self._qacc, self._qvel, rest.REST_SPEED,
+        )  # fmt: skip
         self.gripper_sim = SimGripper(m, self.data, self.scene.graspable)
         self.gripper_sim.compensate_load = self.compensate_load
         self._xfrc_body = -1
@@ -201,7 +218,7 @@ class MujocoBody:
     def _read_arm(self, p: Percept) -> None:
         """q, dq, τ_J into ``p`` and the true external torque: contacts and payload (constraint
         forces, minus the brakes' own holding torque) plus forces applied from outside."""
-        arm_kernels.read_arm(
+        self._k_read_arm(
             self._qpos_arm, self._qvel_arm, self._qfrc_c_arm, self._qfrc_a_arm, self._xfrc_tau,
             self._xfrc_body >= 0, self._brakes, self._tau_cmd, p.q, p.dq, p.tau_J, self._tau_true,
         )  # fmt: skip
@@ -231,7 +248,7 @@ class MujocoBody:
         d = self.data
         stopped = self._error is not None or self._brakes
         rate = TAU_RATE_MAX_NMPS * DT_S
-        if not arm_kernels.command_arm(
+        if not self._k_command_arm(
             tau_d, self._tau_prev, rate, TAU_MAX_NM, stopped, self._tau_cmd, self._ctrl_arm
         ):
             self._fault("non-finite joint torque command refused")
@@ -241,9 +258,9 @@ class MujocoBody:
         if self._observe is not None:
             self._observe(self.model, d)
         check = self._error is None
-        after = arm_kernels.after_step(
-            check, self._qpos_arm, self._qvel_arm, self._q_lo, self._q_hi, DQ_MAX_RADPS, d.qacc,
-            d.qvel, rest.REST_SPEED,
+        after = self._k_after_step(
+            check, self._qpos_arm, self._qvel_arm, self._q_lo, self._q_hi, DQ_MAX_RADPS, self._qacc,
+            self._qvel, rest.REST_SPEED,
         )  # fmt: skip
         below = after & 1
         if after > 1 or after < 0:  # a limit code (only computed while there is no error yet)
@@ -343,7 +360,7 @@ class MujocoBody:
         mujoco.mj_jacBody(m, d, jacp, jacr, bid)
         # xfrc torque acts about the body's CoM in MuJoCo; use the CoM Jacobian
         mujoco.mj_jac(m, d, jacp, jacr, d.xipos[bid], bid)
-        self._xfrc_tau = (jacp.T @ O_F_N[:3] + jacr.T @ O_F_N[3:])[:N_JOINTS]
+        self._xfrc_tau[:] = (jacp.T @ O_F_N[:3] + jacr.T @ O_F_N[3:])[:N_JOINTS]  # in place: a bound buffer
 
     def tcp_pose(self) -> Vec:
         """The TCP pose as the simulator sees it (4,4): for checking the model against the plant."""

@@ -4,8 +4,8 @@
 paths rewritten, static bodies kept (the hand and TCP survive), one torque motor per arm joint,
 a position-servo gripper (the finger mimic is the URDF's equality), gravity compensation on the
 robot's bodies (the body compensates gravity, as Franka's torque interface does), 1 ms step,
-implicitfast integrator, elliptic friction cones, a TCP site, and one (inactive) joint-lock
-equality per arm joint that serves as the brakes.
+implicitfast integrator, elliptic friction cones, island discovery off, a TCP site, and one
+(inactive) joint-lock equality per arm joint that serves as the brakes.
 """
 
 from __future__ import annotations
@@ -42,6 +42,10 @@ def panda_spec() -> mujoco.MjSpec:
     spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
     spec.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
     spec.option.noslip_iterations = 0
+    # one constraint island per scene is what these scenes have (the arm and what it touches):
+    # MuJoCo's island discovery costs ~1 µs a step for no split to exploit (the same solution:
+    # one Newton solve over all constraints instead of one per island; bench_loop.py)
+    spec.option.disableflags |= mujoco.mjtDisableBit.mjDSBL_ISLAND
     for body in spec.bodies:
         if body.name.startswith(ROBOT_BODY_PREFIX):
             body.gravcomp = 1.0

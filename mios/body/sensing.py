@@ -41,6 +41,7 @@ import numba
 import numpy as np
 
 from mios.errors import ValidationError
+from mios.jit import entry
 
 nb: Any = numba
 
@@ -93,6 +94,8 @@ class ForceSensing:
         self.blk[B_ALPHA] = self.alpha
         self.noise = np.zeros((NOISE_BUFFER, 6))
         self._rest_k = NOISE_BUFFER // 2
+        # the cycle's kernel for these buffers and (7,) float64 torques (mios.jit)
+        self._k_step = entry(sense_step, np.zeros(7), self.blk, self.noise, np.zeros(7))
 
     @property
     def sigma(self) -> np.ndarray:
@@ -121,7 +124,7 @@ class ForceSensing:
         if self.scale == 0.0:
             out[:] = tau_true
             return
-        sense_step(tau_true, self.blk, self.noise, out)
+        self._k_step(tau_true, self.blk, self.noise, out)
 
     def sample_at_rest(self, tau_true: np.ndarray, out: np.ndarray) -> None:
         """A reading while the body coasts (:mod:`mios.body.rest`): the settled estimate with one

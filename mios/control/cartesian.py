@@ -20,6 +20,7 @@ import numpy as np
 from mios.control import kernels
 from mios.control.command import Command
 from mios.errors import ValidationError
+from mios.jit import entry
 from mios.types import N_JOINTS, Percept, Vec
 
 
@@ -61,6 +62,13 @@ class CartesianImpedance:
         self._A6 = np.zeros((6, 6))
         self._L_A = np.zeros((6, 6))
         self._e6 = np.zeros(6)
+        # the cycle kernel's entry point for this state and the percept/Command types (mios.jit)
+        t = Percept()
+        self._k_cycle = entry(
+            kernels.cartesian_cycle, t.O_T_EE, t.O_dP_EE, t.O_F_ext, t.J, t.JJt_L, t.q, t.dq, t.c,
+            Command().buffer, self._state, float(zeta), float(k_p_force), float(k_i_force), dt_s,
+            float(integral_limit_N), float(K_null), self.D_null,
+        )  # fmt: skip
 
     def initialize(self, p: Percept) -> None:
         self.h_i[:] = 0.0
@@ -75,7 +83,7 @@ class CartesianImpedance:
         if self._cycle % 10 == 0:  # Λ varies slowly with q: refresh at 100 Hz
             self._update_lambda(p)
         self._cycle += 1
-        kernels.cartesian_cycle(
+        self._k_cycle(
             p.O_T_EE, p.O_dP_EE, p.O_F_ext, p.J, p.JJt_L, p.q, p.dq, p.c, c.buffer, self._state,
             self.zeta, self.k_p, self.k_i, self.dt, self.integral_limit, self.K_null, self.D_null,
         )  # fmt: skip

@@ -14,6 +14,7 @@ import numpy as np
 
 from mios.body.protocol import Body
 from mios.control import kernels
+from mios.jit import entry
 from mios.model.panda import PandaModel
 from mios.types import Percept
 
@@ -25,6 +26,10 @@ class InputProcessor:
         self.body = body
         self.model = model
         self._work = np.zeros((6, 6))
+        t = Percept()  # the percept's array types, for the kernel's entry point (mios.jit)
+        self._k_wrench = entry(
+            kernels.external_wrench, t.J, t.tau_ext, DLS_LAMBDA, t.JJt_L, self._work, t.O_F_ext
+        )
 
     def update(self, p: Percept, reader: Callable[[Percept], None] | None = None) -> None:
         """Ω from a fresh reading of the body (``reader`` instead of ``body.read``: a coasting
@@ -32,4 +37,4 @@ class InputProcessor:
         (reader or self.body.read)(p)
         self.model.update_percept(p)
         # L = chol(J Jᵀ + λI) (kept in Ω for the nullspace projection); O_F_ext = -(J Jᵀ+λI)⁻¹ J τ_ext
-        kernels.external_wrench(p.J, p.tau_ext, DLS_LAMBDA, p.JJt_L, self._work, p.O_F_ext)
+        self._k_wrench(p.J, p.tau_ext, DLS_LAMBDA, p.JJt_L, self._work, p.O_F_ext)

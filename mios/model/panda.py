@@ -14,6 +14,7 @@ import numpy as np
 import pinocchio as pin
 
 from mios.errors import ModelError
+from mios.jit import entry
 from mios.model import kernels
 from mios.model.assets import ARM_JOINTS, FINGER_JOINTS, FLANGE_FRAME, TCP_FRAME, panda_urdf_path
 from mios.types import N_JOINTS, Percept, Vec
@@ -61,6 +62,12 @@ class PandaModel:
         self._M, self._nle, self._g, self._J_world = self.data.M, self.data.nle, self.data.g, self.data.J
         supported = set(self.model.supports[self.model.frames[self.ee_frame_id].parentJoint])
         self._support = np.array([1 if j in supported else 0 for j in range(1, 1 + N_JOINTS)], np.int8)
+        # the kernel's entry point for these views and the percept's array types (mios.jit)
+        t = Percept()
+        self._k_frame_terms = entry(
+            kernels.frame_terms, self._J_world, self._support, self._R, self._pos, self._M, self._nle,
+            self._g, t.dq, t.O_T_EE, t.J, t.M, t.c, t.g, t.O_dP_EE,
+        )  # fmt: skip
 
     def _evaluate(self, q: Vec, dq: Vec) -> None:
         m, d = self.model, self.data
@@ -81,7 +88,7 @@ class PandaModel:
         """The input processor's model part: fill Ω's model terms, pose and twist from q, dq
         (straight into the percept's arrays; this model's own arrays are left as they were)."""
         self._evaluate(p.q, p.dq)
-        kernels.frame_terms(
+        self._k_frame_terms(
             self._J_world, self._support, self._R, self._pos, self._M, self._nle, self._g, p.dq,
             p.O_T_EE, p.J, p.M, p.c, p.g, p.O_dP_EE,
         )  # fmt: skip

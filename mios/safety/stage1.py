@@ -14,6 +14,7 @@ import numpy as np
 
 from mios.control import kernels
 from mios.control.command import JOINT, Command
+from mios.jit import entry
 from mios.safety.limits import SafetyLimits
 from mios.types import Percept
 
@@ -51,6 +52,14 @@ class CommandSafety:
         self._gw_step = np.array(K_step + F_step + F_step)
         self.last_violation: str | None = None
         self.clamped = 0  # number of cycles in which some limit acted (diagnostics)
+        # the kernel's entry point for these buffers and the Command/percept types (mios.jit)
+        lim = limits
+        self._k_stage1 = entry(
+            kernels.stage1_command, self.out.buffer, self.out.buffer, Percept().O_T_EE, False, self._gw_lo,
+            self._gw_hi, self._gw_step, self.q_lo, self.q_hi, self.dq_step, self._dq_lim, self.lo, self.hi,
+            lim.v_max_mps, lim.omega_max_radps, lim.pose_error_max_m, lim.rot_error_max_rad, lim.wall_zone_m,
+            self.dt, self._rv, self._R3, self._d3,
+        )  # fmt: skip
 
     def initialize(self, p: Percept, c: Command | None = None) -> None:
         """Start from holding the current pose (and the given command's gains, if any)."""
@@ -62,7 +71,7 @@ class CommandSafety:
     def filter(self, p: Percept, c: Command) -> str | None:
         """Write the limited version of ``c`` into ``self.out``; return a fault reason or None."""
         o, lim = self.out, self.lim
-        code = kernels.stage1_command(
+        code = self._k_stage1(
             c.buffer, o.buffer, p.O_T_EE, c.mode == JOINT, self._gw_lo, self._gw_hi, self._gw_step,
             self.q_lo, self.q_hi, self.dq_step, self._dq_lim, self.lo, self.hi, lim.v_max_mps,
             lim.omega_max_radps, lim.pose_error_max_m, lim.rot_error_max_rad, lim.wall_zone_m, self.dt,

@@ -14,6 +14,7 @@ import math
 import numpy as np
 
 from mios.control import kernels
+from mios.jit import entry
 from mios.safety.limits import SafetyLimits
 from mios.types import N_JOINTS, Percept, Vec
 
@@ -26,6 +27,13 @@ class TorqueSafety:
         self.tau_reflex = np.array(limits.tau_reflex_Nm)
         self.out = np.zeros(N_JOINTS)
         self._prev = np.zeros(N_JOINTS)
+        # the cycle kernel's entry point for these buffers and the percept's types (mios.jit)
+        t, lim = Percept(), limits
+        self._k_cycle = entry(
+            kernels.stage2_cycle, self.out, t.q, t.dq, self.q_min, self.q_max, self.tau_max, self._prev,
+            self.step_max, lim.joint_limit_zone_rad, lim.joint_limit_K, lim.joint_limit_D, self.out,
+            t.O_F_ext, t.tau_ext, lim.F_reflex_N, lim.M_reflex_Nm, self.tau_reflex,
+        )  # fmt: skip
 
     def initialize(self, tau_now: Vec | None = None) -> None:
         self._prev[:] = 0.0 if tau_now is None else tau_now
@@ -42,7 +50,7 @@ class TorqueSafety:
     def check(self, p: Percept, tau: Vec) -> str | None:
         """``filter`` then ``reflex`` (what a cycle does) in one compiled call: the first reason."""
         lim = self.lim
-        code = kernels.stage2_cycle(
+        code = self._k_cycle(
             tau, p.q, p.dq, self.q_min, self.q_max, self.tau_max, self._prev, self.step_max,
             lim.joint_limit_zone_rad, lim.joint_limit_K, lim.joint_limit_D, self.out,
             p.O_F_ext, p.tau_ext, lim.F_reflex_N, lim.M_reflex_Nm, self.tau_reflex,

@@ -26,6 +26,7 @@ import numba
 import numpy as np
 
 from mios.control.kernels import accumulate_costs
+from mios.jit import entry
 from mios.skills.condition_kernels import condition_value
 from mios.skills.layout import (
     C_SIZE,
@@ -134,6 +135,12 @@ def skill_step(
     return -1 if axis < 0 else -10 - axis
 
 
+# what a skill cycle calls: ``skill_step``'s entry point for its argument types (1-D float64
+# programs, the percept's skill input, a Command buffer; mios.jit) once ``warm_up`` ran, the
+# dispatcher before
+SKILL_STEP: Any = skill_step
+
+
 ENTRY_POINTS = (
     policy_step, policy_done, run_primitive, primitive_done, condition_check, skill_checks,
     skill_step, spiral_radius_angle,
@@ -157,4 +164,6 @@ def warm_up(command_size: int = C_SIZE) -> None:
     condition_check(np.zeros(2), X, 0.0, 0.0)
     skill_checks(Q, X, 0.0, 0.0)
     skill_step(Q, PP, X, 0.0, 0.0, C, 1)
+    global SKILL_STEP
+    SKILL_STEP = entry(skill_step, Q, PP, X, 0.0, 0.0, C, 1)
     spiral_radius_angle(np.zeros(SP_SIZE), 0, 0.0)

@@ -218,7 +218,7 @@ class Skill(ABC):
                         py_ok = 0
                         break
             g = float(p.gripper_grasped)
-            r = sk.skill_step(chk.Q, prim.program, p.skill_input, g, float(t), c.buffer, py_ok)
+            r = sk.SKILL_STEP(chk.Q, prim.program, p.skill_input, g, float(t), c.buffer, py_ok)
             if r == -1:
                 for pol in prim.side:  # gripper-only policies
                     pol.step(p, t, c)
