@@ -50,7 +50,8 @@ out = {}
 for name in ("insertion", "grab", "extraction", "joint_move", "press_mechanism"):
     r = ex.run(name, 1)
     loop = ex.last_loop
-    out[name] = [str(r.success), str(loop.cycles), str(loop.fault)] + [repr(float(v)) for v in loop.body.data.qpos]
+    qpos = [repr(float(v)) for v in loop.body.data.qpos]
+    out[name] = [str(r.success), str(loop.cycles), str(loop.fault), *qpos]
 print(json.dumps(out))
 """
 
