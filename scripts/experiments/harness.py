@@ -600,7 +600,7 @@ class Harness:
                 shlex.quote(a)
                 for a in [
                     f"scripts/experiments/{self.name}.py",
-                    *("--resume" if a == "--report" and self.report_only else a for a in sys.argv[1:]),
+                    *(_continue_args(sys.argv[1:]) if self.report_only else sys.argv[1:]),
                 ]
             ),
             "seed": self.seed,
@@ -642,6 +642,13 @@ class Harness:
             )
             return EXIT_PARTIAL
         return EXIT_OK
+
+
+def _continue_args(argv: Sequence[str]) -> list[str]:
+    """A report's command line as the command that continues its run: --report becomes --resume
+    (once)."""
+    out = [a for a in argv if a not in ("--report", "--resume")]
+    return [*out, "--resume"]
 
 
 def _jsonable(v: Any) -> Any:

@@ -237,7 +237,7 @@ def main() -> int:
                 "scene": scene,
                 "skills": skills,
             },
-            "table": table,
+            "table": {k: table[k] for k in [*skills, "task"] if k in table},  # the whole task last
             "cells": cells,
         }
         return h.finish(doc, plot)
