@@ -26,6 +26,9 @@ from typing import Any
 
 import numba
 
+# the compile options of every kernel module (one place: the on-disk cache is keyed on them)
+JIT_OPTIONS: dict[str, Any] = {"cache": True, "nogil": True, "fastmath": False, "error_model": "numpy"}
+
 DISPATCH_ALWAYS = os.environ.get("MIOS_KERNEL_DISPATCH", "") == "1"
 CHECK_TYPES = os.environ.get("MIOS_KERNEL_CHECK", "") == "1"
 

@@ -16,10 +16,11 @@ import numpy as np
 
 from mios.body.rest import below_speed
 from mios.control.kernels import joint_limit_code, torque_limits
+from mios.jit import JIT_OPTIONS
 
 nb: Any = numba
 
-_JIT = {"cache": True, "nogil": True, "fastmath": False, "error_model": "numpy"}
+_JIT = JIT_OPTIONS
 
 
 @nb.njit(**_JIT)

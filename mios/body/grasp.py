@@ -44,9 +44,11 @@ from typing import Any
 import numba
 import numpy as np
 
+from mios.jit import JIT_OPTIONS
+
 nb: Any = numba
 
-_JIT = {"cache": True, "nogil": True, "fastmath": False, "error_model": "numpy"}
+_JIT = JIT_OPTIONS
 
 #: Franka Hand fingertip pad, from the URDF's collision box at the finger tip (17.5 × 18.5 mm)
 PAD_HALF_X_M = 0.00875

@@ -41,11 +41,11 @@ import numba
 import numpy as np
 
 from mios.errors import ValidationError
-from mios.jit import entry
+from mios.jit import JIT_OPTIONS, entry
 
 nb: Any = numba
 
-_JIT = {"cache": True, "nogil": True, "fastmath": False, "error_model": "numpy"}
+_JIT = JIT_OPTIONS
 
 BIAS_F_N = 0.8  # Panda datasheet: relative force accuracy
 NOISE_F_N = 0.035  # Panda datasheet: force noise (RMS)

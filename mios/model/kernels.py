@@ -13,9 +13,11 @@ from typing import Any
 import numba
 import numpy as np
 
+from mios.jit import JIT_OPTIONS
+
 nb: Any = numba  # numba's decorators are untyped for mypy
 
-_JIT = {"cache": True, "nogil": True, "fastmath": False, "error_model": "numpy"}
+_JIT = JIT_OPTIONS
 
 
 @nb.njit(**_JIT)

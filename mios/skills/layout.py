@@ -8,10 +8,11 @@ from __future__ import annotations
 from collections.abc import Mapping
 
 from mios.control.command import ARRAY_FIELDS, Command
+from mios.jit import JIT_OPTIONS
 from mios.types import IN_F, IN_Q, IN_T, IN_TAU
 
 # compile options shared by the skill kernels (numba, cached on disk)
-JIT = {"cache": True, "nogil": True, "fastmath": False, "error_model": "numpy"}
+JIT = JIT_OPTIONS  # what the skill engine's kernel modules compile with (mios.jit)
 
 # command buffer offsets (mios.control.command.ARRAY_FIELDS) and its size
 C_TW, C_FD, C_FF, C_FAX, C_QD, C_DQD = 16, 28, 34, 40, 46, 53
