@@ -71,3 +71,31 @@ def test_every_bound_call_passes_its_bound_types_and_changes_nothing() -> None:
     assert len(checked) == 5
     assert all(v[2] == "None" for v in checked.values()), checked  # no cycle failed (a TypeError would)
     assert checked == dispatched  # the entry points compute bit for bit what the dispatcher does
+
+
+def test_a_percept_keeps_its_own_contiguous_arrays_so_bound_kernels_read_them_right() -> None:
+    from mios.control.cartesian import CartesianImpedance
+    from mios.control.command import Command
+    from mios.errors import ValidationError
+    from mios.types import Percept
+
+    rng = np.random.default_rng(7)
+    J = rng.normal(size=(7, 6)).T  # a transposed (Fortran-ordered) Jacobian, as users compute one
+    M = rng.normal(size=(7, 7))
+    fields = {"J": J, "M": M @ M.T + 7 * np.eye(7), "dq": rng.normal(size=14)[::2], "q": rng.normal(size=7)}
+    given = Percept(**fields)
+    copied = Percept(**{k: np.ascontiguousarray(v) for k, v in fields.items()})
+    assert given.J.flags["C_CONTIGUOUS"] and given.J is not J
+    np.testing.assert_array_equal(given.J, J)
+    c = Command()
+    c.hold(copied)
+    c.O_T_EE_d[:3, 3] += 0.01  # a set-point 1 cm away: the controller's output depends on J, M, dq
+    taus = []
+    for p in (given, copied):
+        ctrl = CartesianImpedance()
+        ctrl.initialize(p)
+        taus.append(ctrl.step(p, c).copy())
+    np.testing.assert_array_equal(taus[0], taus[1])
+    assert np.abs(taus[0]).max() > 0
+    with pytest.raises(ValidationError, match="J"):
+        Percept(J=np.zeros((7, 6)))

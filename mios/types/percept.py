@@ -18,6 +18,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
+from mios.errors import ValidationError
+
 N_JOINTS = 7
 
 Vec = NDArray[np.float64]
@@ -58,12 +60,25 @@ class Percept:
     skill_input: Vec = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
+        # every array field is the percept's own C-contiguous float64 array of its shape: the
+        # cycle's kernels are called through entry points bound to exactly that type (mios.jit),
+        # so a given array is copied, not kept (a transposed or strided one would be misread)
+        for name, shape in _SHAPES.items():
+            try:
+                a = np.array(getattr(self, name), dtype=np.float64, order="C")
+            except (TypeError, ValueError) as exc:
+                raise ValidationError(
+                    name, f"is not an array of numbers: {exc}", valid=f"shape {shape}"
+                ) from None
+            if a.shape != shape:
+                raise ValidationError(name, f"has shape {a.shape}", valid=f"shape {shape}")
+            setattr(self, name, a)
         # the arrays the compiled skill engine reads, as one flat buffer (a kernel takes it in one
         # argument): [O_T_EE (16, row-major), O_F_ext (6), tau_ext (7), q (7)]; the fields are
-        # views into it, so they must be updated in place (``p.q[:] = …``), never rebound
+        # views into it. Every array field must be updated in place (``p.q[:] = …``), never rebound
         buf = np.zeros(SKILL_INPUT_SIZE)
         for name, start in _IN_VIEWS.items():
-            a = np.asarray(getattr(self, name), dtype=np.float64)
+            a = getattr(self, name)
             view = buf[start : start + a.size].reshape(a.shape)
             view[...] = a
             setattr(self, name, view)
@@ -95,3 +110,12 @@ _IN_VIEWS = {"O_T_EE": IN_T, "O_F_ext": IN_F, "tau_ext": IN_TAU, "q": IN_Q}
 _MEASURED = ("q", "dq", "tau_J", "tau_ext", "O_T_EE", "O_dP_EE", "O_F_ext")
 _MODEL = ("M", "c", "g", "J", "JJt_L")
 _ALL = _MEASURED + _MODEL
+_SHAPES: dict[str, tuple[int, ...]] = {
+    **{n: (N_JOINTS,) for n in ("q", "dq", "tau_J", "tau_ext", "c", "g")},
+    "O_T_EE": (4, 4),
+    "O_dP_EE": (6,),
+    "O_F_ext": (6,),
+    "M": (N_JOINTS, N_JOINTS),
+    "J": (6, N_JOINTS),
+    "JJt_L": (6, 6),
+}
