@@ -277,3 +277,58 @@ def test_part_owner_table_finds_every_part_up_to_bit_62() -> None:
                 if m >> b & 1:
                     want[b] = m
         assert owner.tolist() == want
+
+
+def test_last_step_bound_is_admissible_consistent_and_tighter_than_the_plain_pairing() -> None:
+    """The pairing bound's last-step term (heuristics.py, 4b) on every reachable state of small
+    two-agent instances (random AND/OR graphs with hand-overs and limited reach; binary ones,
+    with and without hand-overs): never above the true cost-to-go, consistent along every step, the
+    compiled kernel equal to its Python definition, never below the plain pairing bound and
+    above it on some states."""
+    rng = random.Random(21)
+    cases = [
+        random_problem(rng, n_parts=rng.choice([4, 5, 5]), n_agents=2, p_alt=rng.choice([0.0, 0.2, 0.5]))
+        for _ in range(70)
+    ]
+    cases += [binary(3, seed=s, hand_over=h) for s, h in ((5, 0.0), (6, 2.0), (7, 0.0))]
+    cases += [binary(4, seed=s) for s in range(4)] + [binary(3, seed=8, hand_over=1.0, hi=5)]
+    checked = tighter = with_hand_over = with_reach = 0
+    for d in cases:
+        try:
+            g = compile_graph(parse_problem(d))
+        except PlanImpossible:
+            continue
+        s = Search(g)
+        full = CriticalPath(g, s.bits, s.track)
+        if full.m_root < 0 or not len(full.m_kids):
+            continue
+        plain = CriticalPath(g, s.bits, s.track, compiled=False)
+        plain.m_root = -1  # the pairing bound without the last-step term
+        with_hand_over += g.hand_over > 0
+        with_reach += bool(d.get("reach"))
+        goal_bit = 1 << g.goal
+
+        @cache
+        def to_go(code: int, mask: int, s: Search = s, goal_bit: int = goal_bit) -> float:
+            if mask & goal_bit:
+                return 0.0
+            return min((c + to_go(c2, m2) for c, c2, m2, _ in s.successors(code, mask)), default=math.inf)
+
+        seen = {(s.start_code, s.start_mask)}
+        todo = [(s.start_code, s.start_mask)]
+        while todo:
+            code, mask = todo.pop()
+            hv = full(code, mask)
+            assert hv <= to_go(code, mask) + 1e-9, "not admissible"
+            if not mask & goal_bit:
+                assert hv == pytest.approx(full.python(*full.decode(code, mask)))
+                hp = plain.python(*plain.decode(code, mask))
+                assert hv >= hp - 1e-9, "looser than the plain pairing bound"
+                tighter += hv > hp + 1e-9
+            for c, c2, m2, _ in s.successors(code, mask):
+                assert hv <= c + full(c2, m2) + 1e-9, "not consistent"
+                if (c2, m2) not in seen:
+                    seen.add((c2, m2))
+                    todo.append((c2, m2))
+            checked += 1
+    assert checked > 2000 and tighter > 300 and with_hand_over >= 5 and with_reach >= 5

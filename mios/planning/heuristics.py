@@ -9,8 +9,9 @@ optimal plan the first time it expands the goal.
 ``critical_path`` (the default) is the maximum of the four lower bounds below — (1) a
 critical-path bound that knows who must hand what over, (2) total work / n_agents, (3) the goal's
 own action plus the other necessary actions grouped into steps, (4) for two agents the pairing
-bound — rounded up to the problem's cost quantum. ``critical_path_basic`` is the bound before (3)
-took the goal's action apart and before (4) and the rounding: kept as the benchmarks' baseline.
+bound with its last-step term (4b) — rounded up to the problem's cost quantum.
+``critical_path_basic`` is the bound before (3) took the goal's action apart and before (4) and
+the rounding: kept as the benchmarks' baseline.
 
 (1) and (2) are ``A_s(goal)`` and ``AW_s(goal) / n_agents``. Over items in topological order,
 for each agent w:
@@ -78,6 +79,33 @@ necessary actions (at most two, with distinct agents and disjoint outputs) form 
 cost ≤ C; adding it (a fixed point or a swap) to an optimal permutation for s' gives one for s,
 so ``L(s) ≤ L(s') + C``. L is computed by the Hungarian method (O(|R|³)) in the kernel and
 by ``scipy.optimize.linear_sum_assignment`` in the Python twin.
+
+(4b) The last-step term of the pairing bound. The relaxation above ignores precedence: it may
+pair each child of the goal's action r with a descendant of the other child, a cycle no plan can
+realise, and this is where most of its gap to the optimum lies on binary assemblies. Let r be
+necessary and still to do, and K the children of r in the tree of necessary actions (the
+necessary producers of r's inputs) not yet applied. If K is empty the term is L(s) as above;
+else it is
+
+    one(r) + min over S of ( cost(S) + L(s; R without r and S) )
+
+over the possible last steps S before r's: each {c} (c ∈ K, ``cost = one(c)``) and each {c, d}
+⊆ K whose outputs are disjoint and that two distinct agents can do (``cost = pair(c, d)``), with
+L(s; X) the relaxation over X only. *Admissible*: r is the last step of every plan and holds no
+other necessary action (every other one is below it). Let S* be the necessary actions in the
+last step, before r's, that holds an action of K. S* ⊆ K: any other necessary action in it lies
+below some c ∈ K, which is done in that step or earlier, so it would be done before its
+ancestor. S* is one of the S (at most two actions, distinct agents), its step costs at least
+cost(S*), and the remaining necessary actions lie in other steps, which cost at least
+L(s; R without r and S*) — a partition of them into singles and pairs. *Consistent*: let a step
+of cost C apply the necessary actions N to reach s', and S' be the minimiser for s'. If r ∈ N
+the remaining set was {r} and the term is one(r) ≤ C. If s' still has children of r to do, S'
+is a candidate for s (K shrinks only), and L(s; R without r and S') ≤ L(s'; R' without r and S') + C
+(N is one group of cost ≤ C, as for L). If s' has none, the step applied every child left in
+s, S = N ∩ K is a candidate with cost(S) ≤ C and nothing else remaining below r, so the term
+is at most one(r) + C = h(s') + C. It is never below L(s): one(r) + L(R without r) = L(s), and
+adding S back as fixed points or a swap shows ``L(R without r) ≤ cost(S) + L(R without r and S)``.
+The kernel warm-starts each L(s; R without r and S) from the state's own L(s) solution.
 
 *Rounding.* If every cost and the hand-over time are multiples of 1/k (k a power of two, so the
 arithmetic is exact), every step and every plan costs a multiple of 1/k, and ``⌈h·k⌉/k`` is
@@ -149,7 +177,7 @@ def _low_part(masks: np.ndarray) -> np.ndarray:
     return np.array([(m & -m).bit_length() - 1 for m in masks.tolist()], dtype=np.int64)
 
 
-PAIR_NEVER = 1e12  # the pairing table's entry for two actions that cannot share a step
+PAIR_NEVER = kernels.PAIR_NEVER  # the pairing table's entry for two actions that cannot share a step
 
 
 def _pairing_table(g: Graph, acts: list[int]) -> tuple[np.ndarray, np.ndarray]:
@@ -215,6 +243,15 @@ class CriticalPath:
         self.m_mask, self.m_w = _pairing_table(
             g, [*nec, *root] if self.n_eff == 2 and nec and not basic else []
         )
+        # the last-step bound (4b): the goal's action in the table and its necessary children
+        self.m_root = len(nec) if len(self.m_mask) and root else -1
+        kids: list[int] = []
+        if self.m_root >= 0:
+            pos = {a: x for x, a in enumerate(nec)}
+            for j in g.inputs[root[0]]:
+                if len(g.producers[j]) == 1 and g.producers[j][0] in pos:
+                    kids.append(pos[g.producers[j][0]])
+        self.m_kids = np.array(kids, dtype=np.int64)
         # small graphs: the state fits two int64s and the kernel decodes it itself
         self.packed = bits * g.n_items < 63 and g.n_items < 63
         self.pm_arr = np.array(g.part_mask if len(g.problem.parts) <= 62 else [0] * g.n_items, dtype=np.int64)
@@ -240,6 +277,8 @@ class CriticalPath:
             _low_part(self.m_mask),
             np.zeros(64, dtype=np.int64),  # scratch: owners of parts
             *kernels.pairing_workspace(len(self.m_mask)),  # scratch: the Hungarian method
+            self.m_root,
+            self.m_kids,
         )
         self._scratch = tuple(np.empty(g.n_items, dtype=np.int64) for _ in range(3))
         if compiled:  # load (or compile) the kernel now, outside any timed search
@@ -335,10 +374,27 @@ class CriticalPath:
         if full and len(self.m_mask):
             from scipy.optimize import linear_sum_assignment
 
-            left = [x for x, om in enumerate(self.m_mask.tolist()) if not any(om & pm == om for pm in pms)]
-            weights = self.m_w[np.ix_(left, left)]
-            rows, cols = linear_sum_assignment(weights)
-            h = max(h, float(weights[rows, cols].sum()))
+            def matching(out: set[int]) -> float:
+                keep = sorted(left - out)
+                if not keep:
+                    return 0.0
+                sub = self.m_w[np.ix_(keep, keep)]
+                rows, cols = linear_sum_assignment(sub)
+                return float(sub[rows, cols].sum())
+
+            left = {x for x, om in enumerate(self.m_mask.tolist()) if not any(om & pm == om for pm in pms)}
+            hm = matching(set())
+            r = self.m_root
+            kids = [c for c in self.m_kids.tolist() if c in left]
+            if r in left and kids:  # (4b): the last step before the goal's action
+                mw = self.m_w
+                lasts: list[tuple[int, ...]] = [(c,) for c in kids]
+                lasts += [(c, d) for x, c in enumerate(kids) for d in kids[x + 1 :] if mw[c, d] < PAIR_NEVER]
+                hm = min(
+                    mw[r, r] + (mw[z[0], z[0]] if len(z) == 1 else 2.0 * mw[z[0], z[1]]) + matching({r, *z})
+                    for z in lasts
+                )
+            h = max(h, hm)
         if self.scale > 0:
             h = math.ceil(h * self.scale - 1e-9) / self.scale
         return h

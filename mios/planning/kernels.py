@@ -10,7 +10,7 @@ Every call site of the bound passes the same *table* ``ht`` (built once per grap
 
     ht = (goal, hand_over, n_eff, root_lb, scale,
           act_out, act_in, cost, sneed, nec_out_mask, nec_lb, A, AW, B, BW, m_mask, m_w,
-          nec_low, m_low, owner, wi, wf)
+          nec_low, m_low, owner, wi, wf, m_root, m_kids)
 
 (A, AW, B, BW, owner, wi and wf are scratch: a table serves one search at a time.)
 
@@ -40,6 +40,7 @@ _DEBRUIJN_INDEX = np.zeros(64, dtype=np.int64)
 for _k in range(63):
     _DEBRUIJN_INDEX[(((1 << _k) * _DEBRUIJN) % (1 << 64)) >> 58] = _k
 
+PAIR_NEVER = 1e12  # the pairing table's entry for two actions that cannot share a step
 _EMPTY = -1  # hash-table key of an empty cell (state codes are ≥ 0)
 
 
@@ -144,35 +145,60 @@ def critical_path_bound(
     if hp > h:
         h = hp
     if full and m_mask.shape[0] > 0:  # two agents: the pairing bound (heuristics.py)
-        hm = pairing_bound(m_mask, m_w, ht[18], owner)
+        hm = pairing_bound(m_mask, m_w, ht[18], owner, ht[22], ht[23])
         if hm > h:
             h = hm
     return _round_up(h, scale)
 
 
 @nb.njit(**_JIT)
-def pairing_bound(m_mask: np.ndarray, m_w: np.ndarray, m_low: np.ndarray, owner: np.ndarray) -> float:
+def pairing_bound(
+    m_mask: np.ndarray,
+    m_w: np.ndarray,
+    m_low: np.ndarray,
+    owner: np.ndarray,
+    m_root: int,
+    m_kids: np.ndarray,
+) -> float:
     """min over permutations π of the remaining necessary actions of Σ_i m_w[i, π(i)] (the
     Hungarian method, O(n³)): m_w[i, i] is action i alone, m_w[i, j] half the cheaper of the two
-    ways to do i and j together (a huge value where they cannot share a step)."""
+    ways to do i and j together (a huge value where they cannot share a step). With the goal's
+    action ``m_root`` and its necessary children ``m_kids`` (table indices, -1 = none), the
+    last-step bound of heuristics.py (4b): the minimum over the possible last steps S before the
+    goal's action (one remaining child, or two that can pair) of one(root) + cost(S) + the
+    pairing bound of the rest."""
     r = m_mask.shape[0]
-    none = np.empty(0)
     wi, wf = pairing_workspace(r)
-    return pairing_warm(
-        m_mask,
-        m_w,
-        m_low,
-        owner,
-        none,
-        none,
-        np.empty(0, dtype=np.int64),
-        False,
-        np.empty(r),
-        np.empty(r),
-        np.empty(r, dtype=np.int64),
-        wi,
-        wf,
-    )
+    u, v, p = np.zeros(r), np.zeros(r), np.full(r, -1, dtype=np.int64)
+    u2, v2, p2 = np.empty(r), np.empty(r), np.empty(r, dtype=np.int64)
+    plain = pairing_warm(m_mask, m_w, m_low, owner, u, v, p, False, u2, v2, p2, wi, wf, -1, -1, -1)
+    if m_root < 0 or owner[m_low[m_root]] & m_mask[m_root] == m_mask[m_root]:
+        return plain
+    best = np.inf
+    nk = m_kids.shape[0]
+    for x in range(nk):
+        c1 = m_kids[x]
+        if c1 < 0 or owner[m_low[c1]] & m_mask[c1] == m_mask[c1]:
+            continue
+        for y in range(x, nk):
+            c2 = m_kids[y]
+            if c2 < 0 or owner[m_low[c2]] & m_mask[c2] == m_mask[c2]:
+                continue
+            if y == x:
+                step = m_w[c1, c1]
+                rest = pairing_warm(
+                    m_mask, m_w, m_low, owner, u, v, p, False, u2, v2, p2, wi, wf, m_root, c1, -1
+                )
+            else:
+                if m_w[c1, c2] >= PAIR_NEVER:
+                    continue
+                step = 2.0 * m_w[c1, c2]
+                rest = pairing_warm(
+                    m_mask, m_w, m_low, owner, u, v, p, False, u2, v2, p2, wi, wf, m_root, c1, c2
+                )
+            if m_w[m_root, m_root] + step + rest < best:
+                best = m_w[m_root, m_root] + step + rest
+    return plain if best == np.inf else best
 
 
 @nb.njit(**_JIT)
@@ -196,10 +222,15 @@ def pairing_warm(
     out_p: np.ndarray,
     wi: np.ndarray,  # scratch (pairing_workspace)
     wf: np.ndarray,
+    ex0: int,  # up to three remaining actions left out (-1 = none)
+    ex1: int,
+    ex2: int,
 ) -> float:
-    """:func:`pairing_bound`, optionally warm-started from a predecessor's solution: its duals,
-    restricted to the actions still remaining, stay feasible and its matched pairs tight, so only
-    the rows whose partner is gone are augmented again (one Hungarian step each)."""
+    """The pairing bound's Hungarian method over the remaining actions except ``ex0..ex2``,
+    optionally warm-started from a predecessor's solution: its duals, restricted to the actions
+    still in, stay feasible and its matched pairs tight, so only the rows whose partner is gone
+    are augmented again (one Hungarian step each). The predecessor's solution must cover every
+    action in (it was over a superset)."""
     big = m_mask.shape[0]
     r = wi[0]
     loc = wi[1]  # global index → 1-based local row/column, 0 = applied
@@ -208,7 +239,7 @@ def pairing_warm(
         om = m_mask[x]
         out_p[x] = -1
         loc[x] = 0
-        if owner[m_low[x]] & om != om:  # not applied
+        if owner[m_low[x]] & om != om and x != ex0 and x != ex1 and x != ex2:  # not applied
             r[n] = x
             n += 1
             loc[x] = n
@@ -510,6 +541,11 @@ def astar_packed(
     t_a, t_aw, t_b, t_bw = ht[11], ht[12], ht[13], ht[14]
     m_w, nec_low, m_low, owner, wi, wf = ht[16], ht[17], ht[18], ht[19], ht[20], ht[21]
     nwb = nw if hand_over > 0.0 else 0  # no hand-over cost: B and BW are moot (A ≤ B)
+    m_root, m_kids = ht[22], ht[23]  # the last-step bound: the goal's action, its children
+    n_kids = m_kids.shape[0]
+    case_a = np.empty(n_kids * (n_kids + 1) // 2 + 1, dtype=np.int64)  # its possible last steps
+    case_b = np.empty(n_kids * (n_kids + 1) // 2 + 1, dtype=np.int64)
+    case_s = np.empty(n_kids * (n_kids + 1) // 2 + 1)
     per = int(n_eff)
     staged = use_h and m_mask.shape[0] > 0
     # the pairing bound's solutions of expanded states (pool rows), to warm-start their successors'
@@ -546,6 +582,7 @@ def astar_packed(
     a_mask = np.zeros(nw + 1, dtype=np.int64)
     c_max = np.zeros(nw + 1, dtype=np.float64)
     goal_bit = np.int64(1) << goal
+    all_ag = (np.int64(1) << nw) - 1
     # one expansion's successors; where builders do not matter, steps that differ only in who does
     # what lead to the same state, and only the cheapest is kept (a table stamped per expansion)
     dedupe = not track
@@ -727,83 +764,126 @@ def astar_packed(
                     pair = staged and scratch_slot != slot
                 if pair:
                     # the pairing bound (pairing_warm, written out here: a call with its arrays costs
-                    # reference counting per call), warm-started from the best parent's solution;
-                    # the solution goes to o_u, o_v, o_p (rows: wi[0] the remaining actions, wi[1]
-                    # global → 1-based local index, wi[2] p, wi[3] way, wi[4] used, wi[5] matched;
-                    # wf[0] u, wf[1] v, wf[2] minv)
+                    # reference counting per call). Pass 0: over the remaining actions, warm-started
+                    # from the best parent's solution, into o_u, o_v, o_p (kept for the successors).
+                    # Passes 1…: the last-step bound (4b), one pass per possible last step before
+                    # the goal's action, over the rest, warm-started from pass 0. Rows: wi[0] the
+                    # actions in, wi[1] global → 1-based local index, wi[2] p, wi[3] way, wi[4]
+                    # used, wi[5] matched; wf[0] u, wf[1] v, wf[2] minv.
                     par = parents[slot]
                     pl = pool_of[par] if par >= 0 else -1
-                    zn = 0
-                    for zx in range(n_m):
-                        zom = m_mask[zx]
-                        o_p[zx] = -1
-                        wi[1, zx] = 0
-                        if owner[m_low[zx]] & zom != zom:  # not applied
-                            wi[0, zn] = zx
-                            zn += 1
-                            wi[1, zx] = zn
+                    n_case = 0
+                    if s_stage[slot] < 2 and m_root >= 0:
+                        zom = m_mask[m_root]
+                        if owner[m_low[m_root]] & zom != zom:
+                            for zx in range(n_kids):
+                                zc1 = m_kids[zx]
+                                zom = m_mask[zc1]
+                                if owner[m_low[zc1]] & zom == zom:
+                                    continue
+                                for zy in range(zx, n_kids):
+                                    zc2 = m_kids[zy]
+                                    zom = m_mask[zc2]
+                                    if owner[m_low[zc2]] & zom == zom:
+                                        continue
+                                    if zy == zx:
+                                        case_a[n_case], case_b[n_case] = zc1, -1
+                                        case_s[n_case] = m_w[zc1, zc1]
+                                        n_case += 1
+                                    elif m_w[zc1, zc2] < PAIR_NEVER:
+                                        case_a[n_case], case_b[n_case] = zc1, zc2
+                                        case_s[n_case] = 2.0 * m_w[zc1, zc2]
+                                        n_case += 1
                     hm = 0.0
-                    if zn > 0:
-                        for zj in range(zn + 1):
-                            wf[0, zj] = 0.0
-                            wf[1, zj] = 0.0
-                            wi[2, zj] = 0
-                            wi[3, zj] = 0
-                            wi[5, zj] = 0
-                        if pl >= 0:
-                            for zk in range(1, zn + 1):
-                                zx = wi[0, zk - 1]
-                                wf[0, zk] = pool_u[pl, zx]
-                                wf[1, zk] = pool_v[pl, zx]
-                                zpp = pool_p[pl, zx]
-                                if zpp >= 0 and wi[1, zpp] > 0:
-                                    wi[2, zk] = wi[1, zpp]
-                                    wi[5, wi[2, zk]] = 1
-                        for zi in range(1, zn + 1):
-                            if wi[5, zi]:
-                                continue
-                            wi[2, 0] = zi
-                            zj0 = 0
+                    h_case = inf
+                    for ze in range(1 + n_case):
+                        ex0, ex1, ex2 = -1, -1, -1
+                        if ze > 0:
+                            ex0, ex1, ex2 = m_root, case_a[ze - 1], case_b[ze - 1]
+                        zn = 0
+                        for zx in range(n_m):
+                            zom = m_mask[zx]
+                            if ze == 0:
+                                o_p[zx] = -1
+                            wi[1, zx] = 0
+                            if owner[m_low[zx]] & zom != zom and zx != ex0 and zx != ex1 and zx != ex2:
+                                wi[0, zn] = zx
+                                zn += 1
+                                wi[1, zx] = zn
+                        total = 0.0
+                        if zn > 0:
                             for zj in range(zn + 1):
-                                wf[2, zj] = inf
-                                wi[4, zj] = 0
-                            while True:
-                                wi[4, zj0] = 1
-                                zi0 = wi[2, zj0]
-                                zdelta = inf
-                                zj1 = 0
-                                zri = wi[0, zi0 - 1]
-                                for zj in range(1, zn + 1):
-                                    if not wi[4, zj]:
-                                        zcur = m_w[zri, wi[0, zj - 1]] - wf[0, zi0] - wf[1, zj]
-                                        if zcur < wf[2, zj]:
-                                            wf[2, zj] = zcur
-                                            wi[3, zj] = zj0
-                                        if wf[2, zj] < zdelta:
-                                            zdelta = wf[2, zj]
-                                            zj1 = zj
-                                for zj in range(zn + 1):
-                                    if wi[4, zj]:
-                                        wf[0, wi[2, zj]] += zdelta
-                                        wf[1, zj] -= zdelta
+                                wf[0, zj] = 0.0
+                                wf[1, zj] = 0.0
+                                wi[2, zj] = 0
+                                wi[3, zj] = 0
+                                wi[5, zj] = 0
+                            if ze > 0 or pl >= 0:
+                                for zk in range(1, zn + 1):
+                                    zx = wi[0, zk - 1]
+                                    if ze == 0:
+                                        wf[0, zk] = pool_u[pl, zx]
+                                        wf[1, zk] = pool_v[pl, zx]
+                                        zpp = pool_p[pl, zx]
                                     else:
-                                        wf[2, zj] -= zdelta
-                                zj0 = zj1
-                                if wi[2, zj0] == 0:
-                                    break
-                            while True:
-                                zj1 = wi[3, zj0]
-                                wi[2, zj0] = wi[2, zj1]
-                                zj0 = zj1
-                                if zj0 == 0:
-                                    break
-                        for zj in range(1, zn + 1):
-                            zx = wi[0, zj - 1]
-                            zr = wi[0, wi[2, zj] - 1]
-                            hm += m_w[zr, zx]
-                            o_u[zx] = wf[0, zj]
-                            o_v[zx] = wf[1, zj]
-                            o_p[zx] = zr
+                                        wf[0, zk] = o_u[zx]
+                                        wf[1, zk] = o_v[zx]
+                                        zpp = o_p[zx]
+                                    if zpp >= 0 and wi[1, zpp] > 0:
+                                        wi[2, zk] = wi[1, zpp]
+                                        wi[5, wi[2, zk]] = 1
+                            for zi in range(1, zn + 1):
+                                if wi[5, zi]:
+                                    continue
+                                wi[2, 0] = zi
+                                zj0 = 0
+                                for zj in range(zn + 1):
+                                    wf[2, zj] = inf
+                                    wi[4, zj] = 0
+                                while True:
+                                    wi[4, zj0] = 1
+                                    zi0 = wi[2, zj0]
+                                    zdelta = inf
+                                    zj1 = 0
+                                    zri = wi[0, zi0 - 1]
+                                    for zj in range(1, zn + 1):
+                                        if not wi[4, zj]:
+                                            zcur = m_w[zri, wi[0, zj - 1]] - wf[0, zi0] - wf[1, zj]
+                                            if zcur < wf[2, zj]:
+                                                wf[2, zj] = zcur
+                                                wi[3, zj] = zj0
+                                            if wf[2, zj] < zdelta:
+                                                zdelta = wf[2, zj]
+                                                zj1 = zj
+                                    for zj in range(zn + 1):
+                                        if wi[4, zj]:
+                                            wf[0, wi[2, zj]] += zdelta
+                                            wf[1, zj] -= zdelta
+                                        else:
+                                            wf[2, zj] -= zdelta
+                                    zj0 = zj1
+                                    if wi[2, zj0] == 0:
+                                        break
+                                while True:
+                                    zj1 = wi[3, zj0]
+                                    wi[2, zj0] = wi[2, zj1]
+                                    zj0 = zj1
+                                    if zj0 == 0:
+                                        break
+                            for zj in range(1, zn + 1):
+                                zx = wi[0, zj - 1]
+                                zr = wi[0, wi[2, zj] - 1]
+                                total += m_w[zr, zx]
+                                if ze == 0:
+                                    o_u[zx] = wf[0, zj]
+                                    o_v[zx] = wf[1, zj]
+                                    o_p[zx] = zr
+                        if ze == 0:
+                            hm = total
+                        elif m_w[m_root, m_root] + case_s[ze - 1] + total < h_case:
+                            h_case = m_w[m_root, m_root] + case_s[ze - 1] + total
+                    if n_case > 0:
+                        hm = h_case
                     scratch_slot = slot
                     if s_stage[slot] < 2:
                         hm = _round_up(hm, scale)
@@ -889,13 +969,15 @@ def astar_packed(
                 a_mask[d + 1] = a_mask[d] | (np.int64(1) << o)
                 c_max[d + 1] = c if c > c_max[d] else c_max[d]
                 emit = True
-                if prune:  # dominated: an idle agent could add a needed action within the step's cost
+                # dominated: an idle agent could add a needed action within the step's cost (never
+                # when every agent is busy)
+                if prune and u_ag[d + 1] != all_ag:
                     for k2 in range(n_app):
                         a2 = app[k2]
                         if not necessary[a2] or inmask[a2] & u_in[d + 1]:
                             continue
                         for w2 in range(nw):
-                            if opt_c[k2, w2] <= c_max[d + 1] and not (u_ag[d + 1] >> w2) & 1:
+                            if not (u_ag[d + 1] >> w2) & 1 and opt_c[k2, w2] <= c_max[d + 1]:
                                 emit = False
                                 break
                         if not emit:
