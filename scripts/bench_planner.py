@@ -168,8 +168,10 @@ def main() -> int:
     ap.add_argument("--binary-seeds", type=int, default=3)
     args = ap.parse_args()
     print(f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs (shared machine)")
-    # load (or compile) the kernel once, outside every timing
+    # load (or compile) the kernels once, outside every timing: the packed search, and the bound
+    # alone (the Python engine's, for states that do not fit an int64)
     Search(compile_graph(parse_problem(binary(1)))).run()
+    Search(compile_graph(parse_problem(strongly_connected(7, seed=9)))).run()
     thesis_example(args.reps)
     family(
         "Strongly connected, 7 parts (checked against uniform-cost search)",
