@@ -332,3 +332,25 @@ def test_last_step_bound_is_admissible_consistent_and_tighter_than_the_plain_pai
                     todo.append((c2, m2))
             checked += 1
     assert checked > 2000 and tighter > 300 and with_hand_over >= 5 and with_reach >= 5
+
+
+def test_compiled_search_outgrows_its_initial_tables_like_the_python_search() -> None:
+    """The packed search starts with a 256-row step buffer and 1 024 slots / a 4 096-row heap and
+    grows them in its outer loop (an expansion that does not fit is redone): five agents give the
+    start state 500 steps, and the weaker basic bound over a 16-part assembly with hand-overs
+    visits ~10⁵ successors. Same cost, states and plan checks as the Python search."""
+    cases = [
+        (binary(3, agents=5, seed=1, hand_over=2.0), ("critical_path", "zero")),
+        (binary(4, seed=5, hand_over=3.0), ("critical_path_basic",)),
+    ]
+    for d, heuristics in cases:
+        s = Search(compile_graph(parse_problem(d)))
+        assert s.packed
+        for h in heuristics:
+            a, b = s.run(h, engine="compiled"), s.run(h, engine="python")
+            assert a.cost == pytest.approx(b.cost)
+            assert (a.expanded, a.generated) == (b.expanded, b.generated)
+            check_plan(d, a)
+    assert s.run("critical_path_basic", engine="compiled").generated > 50_000
+    five = Search(compile_graph(parse_problem(cases[0][0])))
+    assert len(five.successors(five.start_code, five.start_mask)) > 256
