@@ -546,6 +546,7 @@ def astar_packed(
     case_a = np.empty(n_kids * (n_kids + 1) // 2 + 1, dtype=np.int64)  # its possible last steps
     case_b = np.empty(n_kids * (n_kids + 1) // 2 + 1, dtype=np.int64)
     case_s = np.empty(n_kids * (n_kids + 1) // 2 + 1)
+    case_lb = np.empty(n_kids * (n_kids + 1) // 2 + 1)
     per = int(n_eff)
     staged = use_h and m_mask.shape[0] > 0
     # the pairing bound's solutions of expanded states (pool rows), to warm-start their successors'
@@ -796,7 +797,21 @@ def astar_packed(
                                         n_case += 1
                     hm = 0.0
                     h_case = inf
-                    for ze in range(1 + n_case):
+                    # the cases in the order of a lower bound from pass 0's duals (restricted to
+                    # a case's actions they stay feasible, so their sum bounds its matching from
+                    # below: weak duality); a case whose bound reaches the best value so far is
+                    # left out (the minimum is the same, only cheaper)
+                    for zt in range(1 + n_case):
+                        ze = 0
+                        if zt > 0:
+                            zlb = inf
+                            for zx in range(n_case):
+                                if case_lb[zx] < zlb:
+                                    zlb = case_lb[zx]
+                                    ze = zx + 1
+                            if ze == 0 or zlb >= h_case - 1e-9 * max(1.0, abs(h_case)):
+                                break
+                            case_lb[ze - 1] = inf
                         ex0, ex1, ex2 = -1, -1, -1
                         if ze > 0:
                             ex0, ex1, ex2 = m_root, case_a[ze - 1], case_b[ze - 1]
@@ -880,6 +895,18 @@ def astar_packed(
                                     o_p[zx] = zr
                         if ze == 0:
                             hm = total
+                            if n_case > 0:  # the cases' lower bounds from this pass's duals
+                                zd = 0.0
+                                for zj in range(1, zn + 1):
+                                    zx = wi[0, zj - 1]
+                                    zd += o_u[zx] + o_v[zx]
+                                zd -= o_u[m_root] + o_v[m_root]
+                                for zx in range(n_case):
+                                    zl = m_w[m_root, m_root] + case_s[zx] + zd
+                                    zl -= o_u[case_a[zx]] + o_v[case_a[zx]]
+                                    if case_b[zx] >= 0:
+                                        zl -= o_u[case_b[zx]] + o_v[case_b[zx]]
+                                    case_lb[zx] = zl
                         elif m_w[m_root, m_root] + case_s[ze - 1] + total < h_case:
                             h_case = m_w[m_root, m_root] + case_s[ze - 1] + total
                     if n_case > 0:
