@@ -4,7 +4,7 @@ insertion skill with its default parameters (and the domain's pinned scalars) on
 judged by the robot's verdict and by the scene's physics verdict, sensing noise on (the scenes'
 default).
 
-Usage: python scripts/bench_hard_defaults.py [--seeds 10] [PROBLEM.toml ...]
+Usage: python scripts/bench_hard_defaults.py [--seeds 10] [--detail] [PROBLEM.toml ...]
 """
 
 from __future__ import annotations
@@ -28,7 +28,7 @@ from services.learning.problem import load_problem  # noqa: E402
 SCENE_OF = {"thesis_cylinder": "cylinder", "thesis_puzzle": "puzzle", "thesis_key": "key"}
 
 
-def run(problem_path: Path, seeds: int) -> dict[str, object]:
+def run(problem_path: Path, seeds: int, detail: bool = False) -> dict[str, object]:
     pr = load_problem(problem_path)
     scene = SCENE_OF.get(pr.name, "cylinder" if pr.name.startswith("cylinder_d") else "insertion")
     overrides = dict(pr.scene)
@@ -57,6 +57,19 @@ def run(problem_path: Path, seeds: int) -> dict[str, object]:
         ph = loop.body.scene_physics()
         robot += bool(sk.result and sk.result.success)
         physics += bool(ph and ph["success"])
+        if detail:
+            r = sk.result
+            err = None if r is None or r.error is None else r.error.to_dict()
+            row = {
+                "seed": seed,
+                "robot": bool(r and r.success),
+                "physics": bool(ph and ph["success"]),
+                "t_s": None if r is None else round(r.duration_s, 3),
+                "error": None if err is None else str(err.get("message", err)),
+                "peg_depth_mm": None if not ph else round(1000 * float(ph.get("peg_depth", 0.0)), 2),
+                "peg_tilt_mrad": None if not ph else round(1000 * float(ph.get("peg_tilt", 0.0)), 1),
+            }
+            print(json.dumps(row), flush=True)
     return {
         "problem": str(problem_path.relative_to(ROOT)),
         "scene": scene,
@@ -69,12 +82,13 @@ def run(problem_path: Path, seeds: int) -> dict[str, object]:
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--seeds", type=int, default=10)
+    ap.add_argument("--detail", action="store_true", help="also print one line per seed")
     ap.add_argument("problems", nargs="*", type=Path)
     a = ap.parse_args()
     probs = a.problems or [ROOT / "config/problems" / n for n in ("cylinder.toml", "puzzle.toml", "key.toml")]
     for p in probs:
         t0 = time.perf_counter()
-        r = run(Path(p).resolve(), a.seeds)
+        r = run(Path(p).resolve(), a.seeds, a.detail)
         r["wall_s"] = round(time.perf_counter() - t0, 1)
         print(json.dumps(r), flush=True)
     return 0

@@ -272,7 +272,7 @@ class CylinderScene(HoleScene):
         # 96 sides: the corners reach Δ = (r + c)(1/cos(π/96) − 1) = 5.4 µm beyond the flats, a
         # quarter of the 0.02 mm clearance (48: 21.5 µm ≈ c; 12: 0.35 mm); scripts/bench_round_hole.py
         "hole_segments": ParamSpec(96, 8, 192, "1", geometry=True, doc="sides of the round hole"),
-        "peg_mass": ParamSpec(0.06, 0.005, 0.5, "kg", geometry=True, doc="aluminium: 59 g"),
+        "peg_mass": ParamSpec(0.06, 0.005, 1.0, "kg", geometry=True, doc="aluminium: 59 g at 20 x 70 mm"),
     }
     GRIP_FROM_TOP_M = 0.012
 
