@@ -30,7 +30,16 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from harness import Harness, cell_seed, common_parser, finite, insertion_problem, mean_sd, partial_note
+from harness import (
+    Harness,
+    cell_seed,
+    common_parser,
+    finite,
+    insertion_problem,
+    mean_sd,
+    partial_note,
+    trial_timing,
+)
 
 from services.learning.engine import trial_seed
 
@@ -90,15 +99,85 @@ def main() -> int:
     skills = args.skills.split(",")
     cells: dict[str, Any] = {}
     learned: dict[str, list[dict[str, Any]]] = {}
-    with Harness("table_4_7", args) as h:
+    with Harness("table_4_7", args, agents_free=True) as h:
         scene, _ = h.scene_for(SCENE)
         if not h.available("task_board", scene, "cmaes"):
             return h.finish({"thesis": THESIS})
         wanted: dict[str, int] = {}
-        for name in skills:
+        pending_row = {"n": 0, "mean": None, "sd": None, "success_rate": None, "pending": True}
+        table: dict[str, Any] = {}
+
+        def measure_row(name: str, which: str) -> None:
+            """One measurement cell: the skill ``n_measure`` times with the defaults, or with each
+            repetition's learned parameters (once every wanted repetition has learned them)."""
             skill, objects, fixed, setup = PROBLEMS[name]
+            sets = [{}] if which == "defaults" else learned.get(name, [])
+
+            def measure() -> dict[str, Any]:
+                runs = []
+                for i, params in enumerate(sets):
+                    for k in range(n_measure):
+                        seed = trial_seed(
+                            cell_seed(h.seed, "table_4_7", "measure", name), i * 1000 + k, stream=7
+                        )
+                        res = h.run_skill(
+                            scene, skill, objects, {**fixed, **params}, {}, seed, setup, t_max=30.0
+                        )
+                        runs.append((bool(res.get("success")), skill_time(res)))
+                return {"runs": runs}
+
+            ready = which == "defaults" or len(learned[name]) == wanted[name]
+            data = h.cell(f"measure/{name}/{which}", measure, ready=ready)
+            row = table.setdefault(name, {})
+            if data is None:
+                row[which] = dict(pending_row)
+                return
+            runs = data["runs"]
+            times = [d for ok, d in runs if ok and d is not None]
+            row[which] = {
+                **mean_sd(times),
+                "success_rate": (sum(ok for ok, _ in runs) / len(runs)) if runs else None,
+            }
+            cells[f"measure/{name}/{which}"] = data
+
+        def measure_task_row(which: str) -> None:
+            """The whole task (seven steps, turn there and back) ``n_measure`` times, with the
+            defaults or with repetition 0's learned parameters of every skill (once all are learned)."""
+            all_learned = all(len(learned.get(n, [])) == wanted.get(n, -1) for n in skills)
+            params = {} if which == "defaults" else {n: v[0] for n, v in learned.items() if v}
+
+            def measure_task() -> dict[str, Any]:
+                runs = []
+                for k in range(n_measure):
+                    seed = trial_seed(cell_seed(h.seed, "table_4_7", "task"), k, stream=7)
+                    res = _run_task(h, scene, task_steps(params), seed)
+                    # whole control periods: the difference of two absolute robot times carries
+                    # their float rounding (1e-13 s), which is not the task's
+                    d = res.get("duration")
+                    runs.append((bool(res.get("success")), None if d is None else round(float(d), 6)))
+                return {"runs": runs}
+
+            data = h.cell(f"measure/task/{which}", measure_task, ready=which == "defaults" or all_learned)
+            if data is None:
+                table.setdefault("task", {})[which] = dict(pending_row)
+                return
+            runs = data["runs"]
+            times = [d for ok, d in runs if ok and d is not None]
+            table.setdefault("task", {})[which] = {
+                **mean_sd(times),
+                "success_rate": sum(ok for ok, _ in runs) / len(runs) if runs else None,
+            }
+            cells[f"measure/task/{which}"] = data
+
+        measure_task_row("defaults")
+
+        # skill by skill: its defaults measured, its repetitions learned, its learned parameters
+        # measured, so that a run stopped part-way has whole rows for the skills it got through
+        for name in skills:
+            skill, objects, _fixed, setup = PROBLEMS[name]
             learned[name] = []
             wanted[name] = 0
+            measure_row(name, "defaults")
             for rep in range(reps):
                 cell = f"{name}/{rep}"
                 if not h.wants(cell):
@@ -137,6 +216,7 @@ def main() -> int:
                         "best_parameters": dict(summary.get("best_parameters") or {}),
                         "best_source": summary.get("best_source"),
                         "wall_s": summary["wall_s"],
+                        "timing": trial_timing(tr),
                     }
 
                 data = h.cell(cell, learn)
@@ -144,72 +224,10 @@ def main() -> int:
                     continue
                 learned[name].append(data["best_parameters"])
                 cells[cell] = data
-        pending_row = {"n": 0, "mean": None, "sd": None, "success_rate": None, "pending": True}
-        table: dict[str, Any] = {}
-        for name in skills:
-            skill, objects, fixed, setup = PROBLEMS[name]
-            row: dict[str, Any] = {}
-            for which in ("defaults", "learned"):
-                sets = [{}] if which == "defaults" else learned.get(name, [])
-
-                def measure(
-                    sets: list[dict[str, Any]] = sets,
-                    name: str = name,
-                    skill: str = skill,
-                    objects: dict[str, str] = objects,
-                    fixed: dict[str, Any] = fixed,
-                    setup: list[dict[str, Any]] = setup,
-                ) -> dict[str, Any]:
-                    runs = []
-                    for i, params in enumerate(sets):
-                        for k in range(n_measure):
-                            seed = trial_seed(
-                                cell_seed(h.seed, "table_4_7", "measure", name), i * 1000 + k, stream=7
-                            )
-                            res = h.run_skill(
-                                scene, skill, objects, {**fixed, **params}, {}, seed, setup, t_max=30.0
-                            )
-                            runs.append((bool(res.get("success")), res.get("duration")))
-                    return {"runs": runs}
-
-                # the learned parameters are measured once every wanted repetition has learned them
-                ready = which == "defaults" or len(learned[name]) == wanted[name]
-                data = h.cell(f"measure/{name}/{which}", measure, ready=ready)
-                if data is None:
-                    row[which] = dict(pending_row)
-                    continue
-                runs = data["runs"]
-                times = [d for ok, d in runs if ok and d is not None]
-                row[which] = {
-                    **mean_sd(times),
-                    "success_rate": (sum(ok for ok, _ in runs) / len(runs)) if runs else None,
-                }
-                cells[f"measure/{name}/{which}"] = data
-            table[name] = row
+            measure_row(name, "learned")
+            row = table[name]
             print(f"{name}: defaults {row['defaults']} learned {row['learned']}", flush=True)
-        all_learned = all(len(learned[n]) == wanted[n] for n in skills)
-        for which in ("defaults", "learned"):
-            params = {} if which == "defaults" else {n: v[0] for n, v in learned.items() if v}
-
-            def measure_task(params: dict[str, Any] = params) -> dict[str, Any]:
-                runs = []
-                for k in range(n_measure):
-                    seed = trial_seed(cell_seed(h.seed, "table_4_7", "task"), k, stream=7)
-                    res = _run_task(h, scene, task_steps(params), seed)
-                    runs.append((bool(res.get("success")), res.get("duration")))
-                return {"runs": runs}
-
-            data = h.cell(f"measure/task/{which}", measure_task, ready=which == "defaults" or all_learned)
-            if data is None:
-                table.setdefault("task", {})[which] = dict(pending_row)
-                continue
-            runs = data["runs"]
-            times = [d for ok, d in runs if ok and d is not None]
-            table.setdefault("task", {})[which] = {
-                **mean_sd(times),
-                "success_rate": sum(ok for ok, _ in runs) / len(runs) if runs else None,
-            }
-            cells[f"measure/task/{which}"] = data
+        measure_task_row("learned")
         doc = {
             "thesis": {"columns": THESIS_COLUMNS, "rows": THESIS},
             "settings": {
@@ -219,10 +237,17 @@ def main() -> int:
                 "scene": scene,
                 "skills": skills,
             },
-            "table": table,
+            "table": {k: table[k] for k in [*skills, "task"] if k in table},  # the whole task last
             "cells": cells,
         }
         return h.finish(doc, plot)
+
+
+def skill_time(res: dict[str, Any]) -> float | None:
+    """A skill's execution time as the learning cost counts it (its ``time`` term: first cycle to
+    termination, in control periods), the task's duration where there is none."""
+    t = (res.get("cost") or {}).get("time")
+    return float(t) if t is not None else res.get("duration")
 
 
 def _run_task(h: Harness, scene: str, steps: list[dict[str, Any]], seed: int) -> dict[str, Any]:
