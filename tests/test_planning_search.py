@@ -284,7 +284,8 @@ def test_last_step_bound_is_admissible_consistent_and_tighter_than_the_plain_pai
     two-agent instances (random AND/OR graphs with hand-overs and limited reach; binary ones,
     with and without hand-overs): never above the true cost-to-go, consistent along every step, the
     compiled kernel equal to its Python definition, never below the plain pairing bound and
-    above it on some states."""
+    above it on some states; the one-last-step stage between the two, and below the whole
+    bound (two last steps) on some states."""
     rng = random.Random(21)
     cases = [
         random_problem(rng, n_parts=rng.choice([4, 5, 5]), n_agents=2, p_alt=rng.choice([0.0, 0.2, 0.5]))
@@ -292,7 +293,7 @@ def test_last_step_bound_is_admissible_consistent_and_tighter_than_the_plain_pai
     ]
     cases += [binary(3, seed=s, hand_over=h) for s, h in ((5, 0.0), (6, 2.0), (7, 0.0))]
     cases += [binary(4, seed=s) for s in range(4)] + [binary(3, seed=8, hand_over=1.0, hi=5)]
-    checked = tighter = with_hand_over = with_reach = 0
+    checked = tighter = deeper = with_hand_over = with_reach = 0
     for d in cases:
         try:
             g = compile_graph(parse_problem(d))
@@ -300,7 +301,7 @@ def test_last_step_bound_is_admissible_consistent_and_tighter_than_the_plain_pai
             continue
         s = Search(g)
         full = CriticalPath(g, s.bits, s.track)
-        if full.m_root < 0 or not len(full.m_kids):
+        if full.m_root < 0 or (full.m_child[full.m_root] < 0).all():
             continue
         plain = CriticalPath(g, s.bits, s.track, compiled=False)
         plain.m_root = -1  # the pairing bound without the last-step term
@@ -323,15 +324,18 @@ def test_last_step_bound_is_admissible_consistent_and_tighter_than_the_plain_pai
             if not mask & goal_bit:
                 assert hv == pytest.approx(full.python(*full.decode(code, mask)))
                 hp = plain.python(*plain.decode(code, mask))
-                assert hv >= hp - 1e-9, "looser than the plain pairing bound"
+                h1 = full.middle(code, mask)  # one last step: between the two
+                assert h1 == pytest.approx(full.python(*full.decode(code, mask), 1))
+                assert hp - 1e-9 <= h1 <= hv + 1e-9, "the stages are not ordered"
                 tighter += hv > hp + 1e-9
+                deeper += hv > h1 + 1e-9
             for c, c2, m2, _ in s.successors(code, mask):
                 assert hv <= c + full(c2, m2) + 1e-9, "not consistent"
                 if (c2, m2) not in seen:
                     seen.add((c2, m2))
                     todo.append((c2, m2))
             checked += 1
-    assert checked > 2000 and tighter > 300 and with_hand_over >= 5 and with_reach >= 5
+    assert checked > 2000 and tighter > 300 and deeper > 50 and with_hand_over >= 5 and with_reach >= 5
 
 
 def test_compiled_search_outgrows_its_initial_tables_like_the_python_search() -> None:

@@ -105,16 +105,31 @@ is a candidate for s (K shrinks only), and L(s; R without r and S') ≤ L(s'; R'
 s, S = N ∩ K is a candidate with cost(S) ≤ C and nothing else remaining below r, so the term
 is at most one(r) + C = h(s') + C. It is never below L(s): one(r) + L(R without r) = L(s), and
 adding S back as fixed points or a swap shows ``L(R without r) ≤ cost(S) + L(R without r and S)``.
-The kernel warm-starts each L(s; R without r and S) from the state's own L(s) solution.
+*Two last steps* (``LAST_STEPS = 2``, the default): the same argument one level down. Once S is
+done, the last step before S's that holds a remaining necessary action holds only *roots* of
+what is left (actions none of whose remaining ancestors below r are left: the children of r not
+in S and the remaining children of S's actions), at most two of them that can pair. So
+
+    one(r) + min over S, then S2 ⊆ the roots left after S, of
+             ( cost(S) + cost(S2) + L(s; R without r, S and S2) )
+
+(with the L term alone when S was all that remained) is a lower bound too. Consistent by the
+same construction: the roots of s' are the roots of s less the step's actions (an action whose
+parent the step applied would have to be applied already), so the minimising sequence (S', S2')
+for s' is a valid sequence for s, and the last L grows by at most C. It is at least the
+one-step term: L(s; X) ≤ cost(S2) + L(s; X without S2) for every S2 ⊆ X. The search evaluates
+it lazily, as a third stage after the one-step term (a lower bound on it).
+The kernel warm-starts each L(s; R without r and …) from the state's own L(s) solution and
+tries the cases in the order of a lower bound from those duals.
 
 *Rounding.* If every cost and the hand-over time are multiples of 1/k (k a power of two, so the
 arithmetic is exact), every step and every plan costs a multiple of 1/k, and ``⌈h·k⌉/k`` is
 still a lower bound. It stays consistent: ``h(s) ≤ C + h(s')`` with C a multiple of 1/k gives
 ``⌈h(s)k⌉ ≤ Ck + ⌈h(s')k⌉``. A maximum of consistent heuristics is consistent.
 
-*Two stages.* (4) costs O(|R|³), the rest O(actions × agents). The search evaluates h lazily:
-first without (4) — a lower bound of h, so a valid key — and only if that does not already move
-the state behind the top of the open list, in full (search.py).
+*Stages.* (4) costs O(|R|³), the rest O(actions × agents). The search evaluates h lazily:
+first without (4) — a lower bound of h, so a valid key — then, only if that does not already move
+the state behind the top of the open list, (4) with one last step, then with two (search.py).
 
 ``thesis`` is eq. 2.20 turned to the assembly direction: every step at most multiplies the size of
 the largest present sub-assembly by the largest arity k of an action (2 for the thesis's binary
@@ -139,6 +154,7 @@ from mios.planning.graph import INF, Graph
 
 Heuristic = Callable[[int, int], float]  # h(code, mask)
 HEURISTICS = ("critical_path", "critical_path_basic", "thesis", "zero")
+LAST_STEPS = 2  # how many last steps before the goal's action the last-step bound (4b) looks at
 
 
 def _lb_table(g: Graph) -> list[float]:
@@ -243,15 +259,17 @@ class CriticalPath:
         self.m_mask, self.m_w = _pairing_table(
             g, [*nec, *root] if self.n_eff == 2 and nec and not basic else []
         )
-        # the last-step bound (4b): the goal's action in the table and its necessary children
+        # the last-step bound (4b): the goal's action in the table, every table action's
+        # necessary children (the necessary producers of its inputs), how many last steps
         self.m_root = len(nec) if len(self.m_mask) and root else -1
-        kids: list[int] = []
-        if self.m_root >= 0:
-            pos = {a: x for x, a in enumerate(nec)}
-            for j in g.inputs[root[0]]:
+        table = [*nec, *root] if self.m_root >= 0 else []
+        pos = {a: x for x, a in enumerate(table)}
+        self.m_child = np.full((max(len(table), 1), kin), -1, dtype=np.int64)
+        for x, a in enumerate(table):
+            for z, j in enumerate(g.inputs[a]):
                 if len(g.producers[j]) == 1 and g.producers[j][0] in pos:
-                    kids.append(pos[g.producers[j][0]])
-        self.m_kids = np.array(kids, dtype=np.int64)
+                    self.m_child[x, z] = pos[g.producers[j][0]]
+        self.last_steps = LAST_STEPS
         # small graphs: the state fits two int64s and the kernel decodes it itself
         self.packed = bits * g.n_items < 63 and g.n_items < 63
         self.pm_arr = np.array(g.part_mask if len(g.problem.parts) <= 62 else [0] * g.n_items, dtype=np.int64)
@@ -278,7 +296,8 @@ class CriticalPath:
             np.zeros(64, dtype=np.int64),  # scratch: owners of parts
             *kernels.pairing_workspace(len(self.m_mask)),  # scratch: the Hungarian method
             self.m_root,
-            self.m_kids,
+            self.m_child,
+            self.last_steps,
         )
         self._scratch = tuple(np.empty(g.n_items, dtype=np.int64) for _ in range(3))
         if compiled:  # load (or compile) the kernel now, outside any timed search
@@ -303,23 +322,36 @@ class CriticalPath:
         """The bound has a dear term (pairing) that :meth:`cheap` leaves out."""
         return len(self.m_mask) > 0
 
+    @property
+    def deep(self) -> bool:
+        """The pairing term looks at more than one last step (:meth:`middle` looks at one)."""
+        return self.staged and self.m_root >= 0 and self.last_steps > 1
+
     def cheap(self, code: int, mask: int) -> float:
         """The bound without the pairing term (a lower bound on it, as cheap as it comes)."""
-        return self(code, mask, full=False)
+        return self(code, mask, 0)
 
-    def __call__(self, code: int, mask: int, full: bool = True) -> float:
+    def middle(self, code: int, mask: int) -> float:
+        """The bound with one last step in the pairing term (a lower bound on the whole)."""
+        return self(code, mask, 1)
+
+    def __call__(self, code: int, mask: int, depth: int = -1) -> float:
+        """The bound; ``depth`` 0 leaves out the pairing term, 1 looks at one last step before
+        the goal's action, -1 (the default) at ``last_steps``."""
         g = self.g
+        if depth < 0:
+            depth = self.last_steps
         if mask >> g.goal & 1:
             return 0.0
         if self.compiled and self.packed:
             return float(
                 kernels.state_bound(
-                    self.table, code, mask, self.bits, self.track, self.pm_arr, *self._scratch, full
+                    self.table, code, mask, self.bits, self.track, self.pm_arr, *self._scratch, depth
                 )
             )
         present, builder = self.decode(code, mask)
         if not self.compiled:
-            return self.python(present, builder, full)
+            return self.python(present, builder, depth)
         pms = [self.part_mask[i] for i in present] if len(self.nec_lb) else []
         return float(
             kernels.critical_path_bound(
@@ -327,13 +359,15 @@ class CriticalPath:
                 np.array(present, dtype=np.int64),
                 np.array(builder, dtype=np.int64),
                 np.array(pms, dtype=np.int64),
-                full,
+                depth,
             )
         )
 
-    def python(self, present: list[int], builder: list[int], full: bool = True) -> float:
+    def python(self, present: list[int], builder: list[int], depth: int = -1) -> float:
         """The kernel's definition in plain Python (the reference the kernel is tested against)."""
         g = self.g
+        if depth < 0:
+            depth = self.last_steps
         nw, ho = g.n_agents, g.hand_over
         A = [INF] * g.n_items
         AW = [INF] * g.n_items
@@ -371,11 +405,11 @@ class CriticalPath:
             if not any(om & pm == om for pm in pms)
         ]
         h = max(h, self.root_lb + sum(remaining[::per]))
-        if full and len(self.m_mask):
+        if depth > 0 and len(self.m_mask):
             from scipy.optimize import linear_sum_assignment
 
-            def matching(out: set[int]) -> float:
-                keep = sorted(left - out)
+            def matching(among: set[int]) -> float:
+                keep = sorted(among)
                 if not keep:
                     return 0.0
                 sub = self.m_w[np.ix_(keep, keep)]
@@ -383,21 +417,38 @@ class CriticalPath:
                 return float(sub[rows, cols].sum())
 
             left = {x for x, om in enumerate(self.m_mask.tolist()) if not any(om & pm == om for pm in pms)}
-            hm = matching(set())
+            hm = matching(left)
             r = self.m_root
-            kids = [c for c in self.m_kids.tolist() if c in left]
-            if r in left and kids:  # (4b): the last step before the goal's action
-                mw = self.m_w
-                lasts: list[tuple[int, ...]] = [(c,) for c in kids]
-                lasts += [(c, d) for x, c in enumerate(kids) for d in kids[x + 1 :] if mw[c, d] < PAIR_NEVER]
-                hm = min(
-                    mw[r, r] + (mw[z[0], z[0]] if len(z) == 1 else 2.0 * mw[z[0], z[1]]) + matching({r, *z})
-                    for z in lasts
-                )
+            if r in left:  # (4b): the last steps before the goal's action
+                kids = {c for c in self.m_child[r].tolist() if c in left}
+                if kids:
+                    hm = float(self.m_w[r, r]) + self._last_steps(left - {r}, kids, depth, matching)
             h = max(h, hm)
         if self.scale > 0:
             h = math.ceil(h * self.scale - 1e-9) / self.scale
         return h
+
+    def _last_steps(
+        self, rest: set[int], roots: set[int], depth: int, matching: Callable[[set[int]], float]
+    ) -> float:
+        """min over the possible last steps S ⊆ roots (one action, or two that can pair) of
+        cost(S) + the same over the roots once S is done (``depth`` levels), at the bottom the
+        pairing bound of what is left (``matching(actions)``)."""
+        mw = self.m_w
+        order = sorted(roots)
+        lasts: list[tuple[int, ...]] = [(c,) for c in order]
+        lasts += [(c, d) for c in order for d in order if c < d and mw[c, d] < PAIR_NEVER]
+        best = INF
+        for z in lasts:
+            step = float(mw[z[0], z[0]] if len(z) == 1 else 2.0 * mw[z[0], z[1]])
+            left = rest - set(z)
+            if depth > 1:
+                below = (roots - set(z)) | {c for q in z for c in self.m_child[q].tolist() if c in left}
+                value = self._last_steps(left, below, depth - 1, matching) if below else 0.0
+            else:
+                value = matching(left)
+            best = min(best, step + value)
+        return best
 
 
 def _thesis(g: Graph) -> Heuristic:

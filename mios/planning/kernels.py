@@ -10,7 +10,7 @@ Every call site of the bound passes the same *table* ``ht`` (built once per grap
 
     ht = (goal, hand_over, n_eff, root_lb, scale,
           act_out, act_in, cost, sneed, nec_out_mask, nec_lb, A, AW, B, BW, m_mask, m_w,
-          nec_low, m_low, owner, wi, wf, m_root, m_kids)
+          nec_low, m_low, owner, wi, wf, m_root, m_child, last_steps)
 
 (A, AW, B, BW, owner, wi and wf are scratch: a table serves one search at a time.)
 
@@ -50,7 +50,7 @@ def critical_path_bound(
     present: np.ndarray,  # (k,) int64 present items
     builder: np.ndarray,  # (k,) int64 their builders (-1 = none that matters)
     present_mask: np.ndarray,  # (k,) int64 part masks of the present items
-    full: bool,  # False: leave out the (dearer) pairing bound
+    depth: int,  # 0: leave out the (dearer) pairing bound; else its last steps looked at (4b)
 ) -> float:
     """max(critical path, total work / n_eff, root + grouped necessary actions, pairing bound),
     rounded up to the problem's cost quantum (see heuristics.py)."""
@@ -144,8 +144,8 @@ def critical_path_bound(
         k += 1
     if hp > h:
         h = hp
-    if full and m_mask.shape[0] > 0:  # two agents: the pairing bound (heuristics.py)
-        hm = pairing_bound(m_mask, m_w, ht[18], owner, ht[22], ht[23])
+    if depth > 0 and m_mask.shape[0] > 0:  # two agents: the pairing bound (heuristics.py)
+        hm = pairing_bound(m_mask, m_w, ht[18], owner, ht[22], ht[23], depth)
         if hm > h:
             h = hm
     return _round_up(h, scale)
@@ -158,47 +158,77 @@ def pairing_bound(
     m_low: np.ndarray,
     owner: np.ndarray,
     m_root: int,
-    m_kids: np.ndarray,
+    m_child: np.ndarray,
+    depth: int,
 ) -> float:
     """min over permutations π of the remaining necessary actions of Σ_i m_w[i, π(i)] (the
     Hungarian method, O(n³)): m_w[i, i] is action i alone, m_w[i, j] half the cheaper of the two
     ways to do i and j together (a huge value where they cannot share a step). With the goal's
-    action ``m_root`` and its necessary children ``m_kids`` (table indices, -1 = none), the
-    last-step bound of heuristics.py (4b): the minimum over the possible last steps S before the
-    goal's action (one remaining child, or two that can pair) of one(root) + cost(S) + the
-    pairing bound of the rest."""
+    action ``m_root`` (-1 = none) and the necessary children ``m_child[x]`` of every action (table
+    indices, -1 = none), the last-step bound of heuristics.py (4b): the minimum over the possible
+    sequences of ``depth`` (1 or 2) last steps before the goal's action of one(root) + their
+    costs + the pairing bound of the rest."""
     r = m_mask.shape[0]
     wi, wf = pairing_workspace(r)
     u, v, p = np.zeros(r), np.zeros(r), np.full(r, -1, dtype=np.int64)
     u2, v2, p2 = np.empty(r), np.empty(r), np.empty(r, dtype=np.int64)
-    plain = pairing_warm(m_mask, m_w, m_low, owner, u, v, p, False, u2, v2, p2, wi, wf, -1, -1, -1)
+    excl = np.zeros(r, dtype=np.bool_)
+    plain = pairing_warm(m_mask, m_w, m_low, owner, u, v, p, False, u2, v2, p2, wi, wf, excl)
     if m_root < 0 or owner[m_low[m_root]] & m_mask[m_root] == m_mask[m_root]:
         return plain
+    excl[m_root] = True
+    roots = np.zeros(r, dtype=np.bool_)
+    any_root = False
+    for z in range(m_child.shape[1]):
+        c = m_child[m_root, z]
+        if c >= 0 and owner[m_low[c]] & m_mask[c] != m_mask[c]:
+            roots[c] = True
+            any_root = True
+    if not any_root:
+        return plain
     best = np.inf
-    nk = m_kids.shape[0]
-    for x in range(nk):
-        c1 = m_kids[x]
-        if c1 < 0 or owner[m_low[c1]] & m_mask[c1] == m_mask[c1]:
+    for a in range(r):  # the last step before the goal's action: {a} or {a, b}
+        if not roots[a]:
             continue
-        for y in range(x, nk):
-            c2 = m_kids[y]
-            if c2 < 0 or owner[m_low[c2]] & m_mask[c2] == m_mask[c2]:
+        for b in range(a, r):
+            if not roots[b] or (b != a and m_w[a, b] >= PAIR_NEVER):
                 continue
-            if y == x:
-                step = m_w[c1, c1]
-                rest = pairing_warm(
-                    m_mask, m_w, m_low, owner, u, v, p, False, u2, v2, p2, wi, wf, m_root, c1, -1
-                )
+            step = m_w[a, a] if b == a else 2.0 * m_w[a, b]
+            excl[a] = True
+            excl[b] = True
+            if depth > 1:  # the step before it: from the roots once {a, b} is done
+                below = roots.copy()
+                below[a] = False
+                below[b] = False
+                for q in (a, b):
+                    for z in range(m_child.shape[1]):
+                        c = m_child[q, z]
+                        if c >= 0 and owner[m_low[c]] & m_mask[c] != m_mask[c]:
+                            below[c] = True
+                rest = np.inf
+                for c in range(r):
+                    if not below[c]:
+                        continue
+                    for d in range(c, r):
+                        if not below[d] or (d != c and m_w[c, d] >= PAIR_NEVER):
+                            continue
+                        step2 = m_w[c, c] if d == c else 2.0 * m_w[c, d]
+                        excl[c] = True
+                        excl[d] = True
+                        m = pairing_warm(m_mask, m_w, m_low, owner, u, v, p, False, u2, v2, p2, wi, wf, excl)
+                        excl[c] = False
+                        excl[d] = False
+                        if step2 + m < rest:
+                            rest = step2 + m
+                if rest == np.inf:  # nothing left below: {a, b} was all that remained
+                    rest = 0.0
             else:
-                if m_w[c1, c2] >= PAIR_NEVER:
-                    continue
-                step = 2.0 * m_w[c1, c2]
-                rest = pairing_warm(
-                    m_mask, m_w, m_low, owner, u, v, p, False, u2, v2, p2, wi, wf, m_root, c1, c2
-                )
-            if m_w[m_root, m_root] + step + rest < best:
-                best = m_w[m_root, m_root] + step + rest
-    return plain if best == np.inf else best
+                rest = pairing_warm(m_mask, m_w, m_low, owner, u, v, p, False, u2, v2, p2, wi, wf, excl)
+            excl[a] = False
+            excl[b] = False
+            if step + rest < best:
+                best = step + rest
+    return m_w[m_root, m_root] + best
 
 
 @nb.njit(**_JIT)
@@ -222,11 +252,9 @@ def pairing_warm(
     out_p: np.ndarray,
     wi: np.ndarray,  # scratch (pairing_workspace)
     wf: np.ndarray,
-    ex0: int,  # up to three remaining actions left out (-1 = none)
-    ex1: int,
-    ex2: int,
+    excl: np.ndarray,  # (R,) bool: actions left out
 ) -> float:
-    """The pairing bound's Hungarian method over the remaining actions except ``ex0..ex2``,
+    """The pairing bound's Hungarian method over the remaining actions except ``excl``,
     optionally warm-started from a predecessor's solution: its duals, restricted to the actions
     still in, stay feasible and its matched pairs tight, so only the rows whose partner is gone
     are augmented again (one Hungarian step each). The predecessor's solution must cover every
@@ -239,7 +267,7 @@ def pairing_warm(
         om = m_mask[x]
         out_p[x] = -1
         loc[x] = 0
-        if owner[m_low[x]] & om != om and x != ex0 and x != ex1 and x != ex2:  # not applied
+        if owner[m_low[x]] & om != om and not excl[x]:  # not applied, not left out
             r[n] = x
             n += 1
             loc[x] = n
@@ -355,7 +383,7 @@ def state_bound(
     present: np.ndarray,  # (n_items,) int64 scratch
     builder: np.ndarray,  # (n_items,) int64 scratch
     present_mask: np.ndarray,  # (n_items,) int64 scratch
-    full: bool,
+    depth: int,
 ) -> float:
     """The bound for a state packed into two machine integers (decoded here)."""
     field = (1 << bits) - 1
@@ -367,7 +395,7 @@ def state_bound(
             builder[k] = v - 2 if v >= 2 else -1
             present_mask[k] = part_mask[i]
             k += 1
-    return critical_path_bound(ht, present[:k], builder[:k], present_mask[:k], full)
+    return critical_path_bound(ht, present[:k], builder[:k], present_mask[:k], depth)
 
 
 # -- open-addressing hash table: code → slot ---------------------------------------------------
@@ -531,9 +559,10 @@ def astar_packed(
     h0 = 0.0
     if use_h:
         h0 = state_bound(
-            ht, start_code, start_mask, bits, track, part_mask, sc_present, sc_builder, sc_pmask, True
+            ht, start_code, start_mask, bits, track, part_mask, sc_present, sc_builder, sc_pmask, ht[24]
         )
-    # how much of h a slot knows: 0 nothing, 1 the cheap terms, 2 all (the same without pairing)
+    # how much of h a slot knows: 0 nothing, 1 the cheap terms, 2 the pairing bound with one last
+    # step (4b), 3 all (the same without pairing or without a second last step)
     m_mask, scale = ht[15], ht[4]
     # the bound's tables and scratch, taken out of ht once (in the loop below, reading an array
     # out of a tuple costs reference counting per evaluation)
@@ -541,14 +570,22 @@ def astar_packed(
     t_a, t_aw, t_b, t_bw = ht[11], ht[12], ht[13], ht[14]
     m_w, nec_low, m_low, owner, wi, wf = ht[16], ht[17], ht[18], ht[19], ht[20], ht[21]
     nwb = nw if hand_over > 0.0 else 0  # no hand-over cost: B and BW are moot (A ≤ B)
-    m_root, m_kids = ht[22], ht[23]  # the last-step bound: the goal's action, its children
-    n_kids = m_kids.shape[0]
-    case_a = np.empty(n_kids * (n_kids + 1) // 2 + 1, dtype=np.int64)  # its possible last steps
-    case_b = np.empty(n_kids * (n_kids + 1) // 2 + 1, dtype=np.int64)
-    case_s = np.empty(n_kids * (n_kids + 1) // 2 + 1)
-    case_lb = np.empty(n_kids * (n_kids + 1) // 2 + 1)
     per = int(n_eff)
     staged = use_h and m_mask.shape[0] > 0
+    # the last-step bound: the goal's action, every necessary action's necessary children,
+    # whether two last steps can differ from one (``deep``), scratch for its cases
+    m_root, m_child = ht[22], ht[23]
+    n_ch = m_child.shape[1]
+    deep = staged and m_root >= 0 and ht[24] > 1
+    r1 = np.empty(n_ch + 1, dtype=np.int64)
+    r2 = np.empty(3 * n_ch + 1, dtype=np.int64)
+    n_case_max = (n_ch * (n_ch + 1) // 2 + 1) * ((3 * n_ch) * (3 * n_ch + 1) // 2 + 1)
+    case_x = np.empty((n_case_max, 4), dtype=np.int64)
+    case_s = np.empty(n_case_max)
+    case_lb = np.empty(n_case_max)
+    ex_mark = np.zeros(max(m_mask.shape[0], 1), dtype=np.int64)
+    p0_total = 0.0  # pass 0's value for scratch_slot
+    mstamp = 0  # ex_mark's stamp: one per case pass
     # the pairing bound's solutions of expanded states (pool rows), to warm-start their successors'
     n_m = m_mask.shape[0]
     pool_u = np.empty((64 if staged else 1, max(n_m, 1)))
@@ -561,7 +598,7 @@ def astar_packed(
     o_p = np.empty(max(n_m, 1), dtype=np.int64)
     scratch_slot = -1
     s_stage = np.zeros(cap, dtype=np.int8)
-    s_stage[0] = 2
+    s_stage[0] = 3
     s_g[0], s_h[0], s_code[0], s_mask[0], parents[0] = 0.0, h0, start_code, start_mask, -1
     c0 = _cell(keys, start_code)
     keys[c0], vals[c0] = start_code, 0
@@ -754,56 +791,119 @@ def astar_packed(
                     s_h[slot] = hv
                     pair = staged and hv < inf
                     if not pair:
-                        s_stage[slot] = 2
+                        s_stage[slot] = 3
                         if gc + hv > key:
                             n_heap = _push(
                                 hf, hg, htie, hs, n_heap, gc + hv, gc, tie, slot
                             )  # room: one popped
                             tie += 1
                             continue
+                    mode = 1
+                elif s_stage[slot] == 2:  # the bound with one last step known; now two
+                    hv = s_h[slot]
+                    pair = True
+                    mode = 2
                 else:  # evaluated in full before; its pairing solution is needed again unless at hand
                     pair = staged and scratch_slot != slot
-                if pair:
+                    mode = 0
+                repush = False
+                while pair:
                     # the pairing bound (pairing_warm, written out here: a call with its arrays costs
                     # reference counting per call). Pass 0: over the remaining actions, warm-started
-                    # from the best parent's solution, into o_u, o_v, o_p (kept for the successors).
-                    # Passes 1…: the last-step bound (4b), one pass per possible last step before
-                    # the goal's action, over the rest, warm-started from pass 0. Rows: wi[0] the
+                    # from the best parent's solution, into o_u, o_v, o_p (kept for the successors;
+                    # skipped if they hold this state's already). Then, for ``mode`` 1 or 2, the
+                    # last-step bound (4b) with that many last steps before the goal's action: one
+                    # pass per case, over the rest, warm-started from pass 0. Rows: wi[0] the
                     # actions in, wi[1] global → 1-based local index, wi[2] p, wi[3] way, wi[4]
                     # used, wi[5] matched; wf[0] u, wf[1] v, wf[2] minv.
                     par = parents[slot]
                     pl = pool_of[par] if par >= 0 else -1
                     n_case = 0
-                    if s_stage[slot] < 2 and m_root >= 0:
+                    if mode > 0 and m_root >= 0:
                         zom = m_mask[m_root]
                         if owner[m_low[m_root]] & zom != zom:
-                            for zx in range(n_kids):
-                                zc1 = m_kids[zx]
-                                zom = m_mask[zc1]
-                                if owner[m_low[zc1]] & zom == zom:
-                                    continue
-                                for zy in range(zx, n_kids):
-                                    zc2 = m_kids[zy]
-                                    zom = m_mask[zc2]
-                                    if owner[m_low[zc2]] & zom == zom:
-                                        continue
+                            n_r1 = 0
+                            for zx in range(n_ch):
+                                zc1 = m_child[m_root, zx]
+                                if zc1 >= 0:
+                                    zom = m_mask[zc1]
+                                    if owner[m_low[zc1]] & zom != zom:
+                                        r1[n_r1] = zc1
+                                        n_r1 += 1
+                            for zx in range(n_r1):
+                                for zy in range(zx, n_r1):
+                                    zc1, zc2 = r1[zx], r1[zy]
                                     if zy == zx:
-                                        case_a[n_case], case_b[n_case] = zc1, -1
-                                        case_s[n_case] = m_w[zc1, zc1]
-                                        n_case += 1
+                                        zs1 = m_w[zc1, zc1]
+                                        zc2 = -1
                                     elif m_w[zc1, zc2] < PAIR_NEVER:
-                                        case_a[n_case], case_b[n_case] = zc1, zc2
-                                        case_s[n_case] = 2.0 * m_w[zc1, zc2]
+                                        zs1 = 2.0 * m_w[zc1, zc2]
+                                    else:
+                                        continue
+                                    n_r2 = 0  # the roots once S1 = {zc1, zc2} is done
+                                    if mode > 1:
+                                        for zz in range(n_r1):
+                                            if r1[zz] != zc1 and r1[zz] != zc2:
+                                                r2[n_r2] = r1[zz]
+                                                n_r2 += 1
+                                        for zq in range(2):
+                                            zp = zc1 if zq == 0 else zc2
+                                            if zp < 0:
+                                                continue
+                                            for zz in range(n_ch):
+                                                zk = m_child[zp, zz]
+                                                if zk >= 0:
+                                                    zom = m_mask[zk]
+                                                    if owner[m_low[zk]] & zom != zom:
+                                                        r2[n_r2] = zk
+                                                        n_r2 += 1
+                                    if n_r2 == 0:
+                                        case_x[n_case, 0], case_x[n_case, 1] = zc1, zc2
+                                        case_x[n_case, 2], case_x[n_case, 3] = -1, -1
+                                        case_s[n_case] = zs1
                                         n_case += 1
+                                        continue
+                                    for zu in range(n_r2):
+                                        for zv in range(zu, n_r2):
+                                            zd1, zd2 = r2[zu], r2[zv]
+                                            if zv == zu:
+                                                zs2 = m_w[zd1, zd1]
+                                                zd2 = -1
+                                            elif m_w[zd1, zd2] < PAIR_NEVER:
+                                                zs2 = 2.0 * m_w[zd1, zd2]
+                                            else:
+                                                continue
+                                            case_x[n_case, 0], case_x[n_case, 1] = zc1, zc2
+                                            case_x[n_case, 2], case_x[n_case, 3] = zd1, zd2
+                                            case_s[n_case] = zs1 + zs2
+                                            n_case += 1
                     hm = 0.0
                     h_case = inf
-                    # the cases in the order of a lower bound from pass 0's duals (restricted to
-                    # a case's actions they stay feasible, so their sum bounds its matching from
-                    # below: weak duality); a case whose bound reaches the best value so far is
-                    # left out (the minimum is the same, only cheaper)
+                    # pass 0 (unless o_u, o_v, o_p hold this state's solution), then the cases in
+                    # the order of a lower bound from pass 0's duals (restricted to a case's actions
+                    # they stay feasible, so their sum bounds its matching from below: weak
+                    # duality); a case whose bound reaches the best value so far is left out (the
+                    # minimum is the same, only cheaper)
                     for zt in range(1 + n_case):
                         ze = 0
-                        if zt > 0:
+                        if zt == 0:
+                            if scratch_slot == slot:
+                                hm = p0_total
+                                continue
+                        else:
+                            if zt == 1:  # the cases' lower bounds from pass 0's duals
+                                zd = 0.0
+                                for zx in range(n_m):
+                                    zom = m_mask[zx]
+                                    if owner[m_low[zx]] & zom != zom:
+                                        zd += o_u[zx] + o_v[zx]
+                                zd -= o_u[m_root] + o_v[m_root]
+                                for zx in range(n_case):
+                                    zl = m_w[m_root, m_root] + case_s[zx] + zd
+                                    for zz in range(4):
+                                        if case_x[zx, zz] >= 0:
+                                            zl -= o_u[case_x[zx, zz]] + o_v[case_x[zx, zz]]
+                                    case_lb[zx] = zl
                             zlb = inf
                             for zx in range(n_case):
                                 if case_lb[zx] < zlb:
@@ -812,16 +912,18 @@ def astar_packed(
                             if ze == 0 or zlb >= h_case - 1e-9 * max(1.0, abs(h_case)):
                                 break
                             case_lb[ze - 1] = inf
-                        ex0, ex1, ex2 = -1, -1, -1
-                        if ze > 0:
-                            ex0, ex1, ex2 = m_root, case_a[ze - 1], case_b[ze - 1]
+                            mstamp += 1
+                            ex_mark[m_root] = mstamp
+                            for zz in range(4):
+                                if case_x[ze - 1, zz] >= 0:
+                                    ex_mark[case_x[ze - 1, zz]] = mstamp
                         zn = 0
                         for zx in range(n_m):
                             zom = m_mask[zx]
                             if ze == 0:
                                 o_p[zx] = -1
                             wi[1, zx] = 0
-                            if owner[m_low[zx]] & zom != zom and zx != ex0 and zx != ex1 and zx != ex2:
+                            if owner[m_low[zx]] & zom != zom and (ze == 0 or ex_mark[zx] != mstamp):
                                 wi[0, zn] = zx
                                 zn += 1
                                 wi[1, zx] = zn
@@ -895,35 +997,31 @@ def astar_packed(
                                     o_p[zx] = zr
                         if ze == 0:
                             hm = total
-                            if n_case > 0:  # the cases' lower bounds from this pass's duals
-                                zd = 0.0
-                                for zj in range(1, zn + 1):
-                                    zx = wi[0, zj - 1]
-                                    zd += o_u[zx] + o_v[zx]
-                                zd -= o_u[m_root] + o_v[m_root]
-                                for zx in range(n_case):
-                                    zl = m_w[m_root, m_root] + case_s[zx] + zd
-                                    zl -= o_u[case_a[zx]] + o_v[case_a[zx]]
-                                    if case_b[zx] >= 0:
-                                        zl -= o_u[case_b[zx]] + o_v[case_b[zx]]
-                                    case_lb[zx] = zl
+                            p0_total = total
+                            scratch_slot = slot
                         elif m_w[m_root, m_root] + case_s[ze - 1] + total < h_case:
                             h_case = m_w[m_root, m_root] + case_s[ze - 1] + total
                     if n_case > 0:
                         hm = h_case
-                    scratch_slot = slot
-                    if s_stage[slot] < 2:
-                        hm = _round_up(hm, scale)
-                        if hm > hv:
-                            hv = hm
-                        s_h[slot] = hv
-                        s_stage[slot] = 2
-                        if gc + hv > key:
-                            n_heap = _push(
-                                hf, hg, htie, hs, n_heap, gc + hv, gc, tie, slot
-                            )  # room: one popped
-                            tie += 1
-                            continue
+                    if mode == 0:
+                        break
+                    hm = _round_up(hm, scale)
+                    if hm > hv:
+                        hv = hm
+                    s_h[slot] = hv
+                    # one last step looked at: two next, unless they cannot differ (no two levels
+                    # of the goal's action's children left, or no last-step bound at all)
+                    s_stage[slot] = 2 if mode == 1 and deep and n_case > 0 else 3
+                    if gc + hv > key:
+                        n_heap = _push(hf, hg, htie, hs, n_heap, gc + hv, gc, tie, slot)  # room: popped
+                        tie += 1
+                        repush = True
+                        break
+                    if s_stage[slot] == 3:
+                        break
+                    mode = 2
+                if repush:
+                    continue
                 s_closed[slot] = True
                 expanded += 1
                 if max_expanded >= 0 and expanded > max_expanded:
@@ -1074,7 +1172,7 @@ def astar_packed(
                     parents[slot2] = slot
                     rows[slot2] = b_rows[x]
                     f2 = g2 + s_h[slot2]  # s_h is 0 or a lower bound until evaluated in full
-                    if s_stage[slot2] < 2 and f_here > f2:
+                    if s_stage[slot2] < 3 and f_here > f2:
                         f2 = f_here
                     n_heap = _push(hf, hg, htie, hs, n_heap, f2, g2, tie, slot2)
                     tie += 1

@@ -32,7 +32,7 @@ import numpy as np
 from mios.errors import ValidationError
 from mios.planning import kernels
 from mios.planning.graph import INF, Graph, PlanImpossible, PlanningError, compile_graph
-from mios.planning.heuristics import HEURISTICS, CriticalPath, make_heuristic
+from mios.planning.heuristics import HEURISTICS, CriticalPath, Heuristic, make_heuristic
 from mios.planning.problem import AssemblyProblem
 
 COMPILED = ("critical_path", "critical_path_basic", "zero")  # the heuristics the packed search runs
@@ -348,9 +348,14 @@ class Search:
         goal_bit = 1 << g.goal
         code0, mask0 = self.start_code, self.start_mask
         h0 = h(code0, mask0)
-        # per state: (stage, h) — stage 1 = the cheap terms only, 2 = the whole bound
-        cheap = h.cheap if isinstance(h, CriticalPath) and h.staged else None
-        hcache: dict[int, tuple[int, float]] = {code0: (2, h0)}
+        # h lazily, in stages that bound it from below: the cheap terms, then (where the bound has
+        # a pairing term) the pairing bound with one last step, then the whole bound; a state's
+        # stage is how many of them are known (hcache: code → (stage, h))
+        evals: list[Heuristic] = [h]
+        if isinstance(h, CriticalPath) and h.staged:
+            evals = [h.cheap, h.middle, h] if h.deep else [h.cheap, h]
+        top = len(evals)
+        hcache: dict[int, tuple[int, float]] = {code0: (top, h0)}
         g_best: dict[int, float] = {code0: 0.0}
         parent: dict[int, tuple[int, tuple[tuple[int, int, float, bool], ...]]] = {}
         closed: set[int] = set()
@@ -367,18 +372,17 @@ class Search:
                 goal_code = code
                 break
             stage, hv = hcache.get(code, (0, 0.0))
-            if stage < 2:  # h lazily: the cheap terms first, the pairing bound only if needed
-                if cheap is not None and stage == 0:
-                    hv = cheap(code, mask)
-                    hcache[code] = (1, hv)
-                    if gc + hv > key:
-                        heapq.heappush(open_, (gc + hv, -gc, next(tie), gc, code, mask))
-                        continue
-                hv = h(code, mask)
-                hcache[code] = (2, hv)
+            pushed = False
+            while stage < top:  # the next stage only while the state is still at the top
+                hv = evals[stage](code, mask)
+                stage += 1
+                hcache[code] = (stage, hv)
                 if gc + hv > key:
                     heapq.heappush(open_, (gc + hv, -gc, next(tie), gc, code, mask))
-                    continue
+                    pushed = True
+                    break
+            if pushed:
+                continue
             closed.add(code)
             expanded += 1
             if max_expanded is not None and expanded > max_expanded:
@@ -391,7 +395,7 @@ class Search:
                     g_best[code2] = g2
                     parent[code2] = (code, step)
                     stage2, hv2 = hcache.get(code2, (0, 0.0))
-                    f2 = g2 + hv2 if stage2 == 2 else max(f_here, g2 + hv2)
+                    f2 = g2 + hv2 if stage2 == top else max(f_here, g2 + hv2)
                     heapq.heappush(open_, (f2, -g2, next(tie), g2, code2, mask2))
         elapsed = time.perf_counter() - t0
         if goal_code < 0:
