@@ -63,6 +63,9 @@ class CoreLoop:
         limits: SafetyLimits | None = None,
         warm_ups: Sequence[WarmUp] = (),
     ) -> None:
+        # the kernels load (or compile) here: the entry points of the input processor, the
+        # controllers and both safety stages as they are built (mios.jit), then the warm-ups
+        t0 = time.perf_counter()
         self.body = body
         self.model = model or PandaModel()
         self.limits = limits or SafetyLimits()
@@ -80,7 +83,6 @@ class CoreLoop:
         self.coasted = 0  # periods advanced by ``coast`` (no cycle ran)
         self._coasting_body: CoastingBody | None = body if isinstance(body, CoastingBody) else None
         self._zero_tau = np.zeros(N_JOINTS)  # what a stopped arm is sent (the brakes hold it)
-        t0 = time.perf_counter()
         self._warm_up(warm_ups)
         took = time.perf_counter() - t0
         if took > SLOW_WARM_UP_S:
