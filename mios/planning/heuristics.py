@@ -9,8 +9,9 @@ optimal plan the first time it expands the goal.
 ``critical_path`` (the default) is the maximum of the four lower bounds below — (1) a
 critical-path bound that knows who must hand what over, (2) total work / n_agents, (3) the goal's
 own action plus the other necessary actions grouped into steps, (4) for two agents the pairing
-bound — rounded up to the problem's cost quantum. ``critical_path_basic`` is the bound before (3)
-took the goal's action apart and before (4) and the rounding: kept as the benchmarks' baseline.
+bound with its last-step term (4b) — rounded up to the problem's cost quantum.
+``critical_path_basic`` is the bound before (3) took the goal's action apart and before (4) and
+the rounding: kept as the benchmarks' baseline.
 
 (1) and (2) are ``A_s(goal)`` and ``AW_s(goal) / n_agents``. Over items in topological order,
 for each agent w:
@@ -79,14 +80,56 @@ cost ≤ C; adding it (a fixed point or a swap) to an optimal permutation for s'
 so ``L(s) ≤ L(s') + C``. L is computed by the Hungarian method (O(|R|³)) in the kernel and
 by ``scipy.optimize.linear_sum_assignment`` in the Python twin.
 
+(4b) The last-step term of the pairing bound. The relaxation above ignores precedence: it may
+pair each child of the goal's action r with a descendant of the other child, a cycle no plan can
+realise, and this is where most of its gap to the optimum lies on binary assemblies. Let r be
+necessary and still to do, and K the children of r in the tree of necessary actions (the
+necessary producers of r's inputs) not yet applied. If K is empty the term is L(s) as above;
+else it is
+
+    one(r) + min over S of ( cost(S) + L(s; R without r and S) )
+
+over the possible last steps S before r's: each {c} (c ∈ K, ``cost = one(c)``) and each {c, d}
+⊆ K whose outputs are disjoint and that two distinct agents can do (``cost = pair(c, d)``), with
+L(s; X) the relaxation over X only. *Admissible*: r is the last step of every plan and holds no
+other necessary action (every other one is below it). Let S* be the necessary actions in the
+last step, before r's, that holds an action of K. S* ⊆ K: any other necessary action in it lies
+below some c ∈ K, which is done in that step or earlier, so it would be done before its
+ancestor. S* is one of the S (at most two actions, distinct agents), its step costs at least
+cost(S*), and the remaining necessary actions lie in other steps, which cost at least
+L(s; R without r and S*) — a partition of them into singles and pairs. *Consistent*: let a step
+of cost C apply the necessary actions N to reach s', and S' be the minimiser for s'. If r ∈ N
+the remaining set was {r} and the term is one(r) ≤ C. If s' still has children of r to do, S'
+is a candidate for s (K shrinks only), and L(s; R without r and S') ≤ L(s'; R' without r and S') + C
+(N is one group of cost ≤ C, as for L). If s' has none, the step applied every child left in
+s, S = N ∩ K is a candidate with cost(S) ≤ C and nothing else remaining below r, so the term
+is at most one(r) + C = h(s') + C. It is never below L(s): one(r) + L(R without r) = L(s), and
+adding S back as fixed points or a swap shows ``L(R without r) ≤ cost(S) + L(R without r and S)``.
+*Two last steps* (``LAST_STEPS = 2``, the default): the same argument one level down. Once S is
+done, the last step before S's that holds a remaining necessary action holds only *roots* of
+what is left (actions none of whose remaining ancestors below r are left: the children of r not
+in S and the remaining children of S's actions), at most two of them that can pair. So
+
+    one(r) + min over S, then S2 ⊆ the roots left after S, of
+             ( cost(S) + cost(S2) + L(s; R without r, S and S2) )
+
+(with the L term alone when S was all that remained) is a lower bound too. Consistent by the
+same construction: the roots of s' are the roots of s less the step's actions (an action whose
+parent the step applied would have to be applied already), so the minimising sequence (S', S2')
+for s' is a valid sequence for s, and the last L grows by at most C. It is at least the
+one-step term: L(s; X) ≤ cost(S2) + L(s; X without S2) for every S2 ⊆ X. The search evaluates
+it lazily, as a third stage after the one-step term (a lower bound on it).
+The kernel warm-starts each L(s; R without r and …) from the state's own L(s) solution and
+tries the cases in the order of a lower bound from those duals.
+
 *Rounding.* If every cost and the hand-over time are multiples of 1/k (k a power of two, so the
 arithmetic is exact), every step and every plan costs a multiple of 1/k, and ``⌈h·k⌉/k`` is
 still a lower bound. It stays consistent: ``h(s) ≤ C + h(s')`` with C a multiple of 1/k gives
 ``⌈h(s)k⌉ ≤ Ck + ⌈h(s')k⌉``. A maximum of consistent heuristics is consistent.
 
-*Two stages.* (4) costs O(|R|³), the rest O(actions × agents). The search evaluates h lazily:
-first without (4) — a lower bound of h, so a valid key — and only if that does not already move
-the state behind the top of the open list, in full (search.py).
+*Stages.* (4) costs O(|R|³), the rest O(actions × agents). The search evaluates h lazily:
+first without (4) — a lower bound of h, so a valid key — then, only if that does not already move
+the state behind the top of the open list, (4) with one last step, then with two (search.py).
 
 ``thesis`` is eq. 2.20 turned to the assembly direction: every step at most multiplies the size of
 the largest present sub-assembly by the largest arity k of an action (2 for the thesis's binary
@@ -111,6 +154,7 @@ from mios.planning.graph import INF, Graph
 
 Heuristic = Callable[[int, int], float]  # h(code, mask)
 HEURISTICS = ("critical_path", "critical_path_basic", "thesis", "zero")
+LAST_STEPS = 2  # how many last steps before the goal's action the last-step bound (4b) looks at
 
 
 def _lb_table(g: Graph) -> list[float]:
@@ -149,7 +193,7 @@ def _low_part(masks: np.ndarray) -> np.ndarray:
     return np.array([(m & -m).bit_length() - 1 for m in masks.tolist()], dtype=np.int64)
 
 
-PAIR_NEVER = 1e12  # the pairing table's entry for two actions that cannot share a step
+PAIR_NEVER = kernels.PAIR_NEVER  # the pairing table's entry for two actions that cannot share a step
 
 
 def _pairing_table(g: Graph, acts: list[int]) -> tuple[np.ndarray, np.ndarray]:
@@ -215,6 +259,17 @@ class CriticalPath:
         self.m_mask, self.m_w = _pairing_table(
             g, [*nec, *root] if self.n_eff == 2 and nec and not basic else []
         )
+        # the last-step bound (4b): the goal's action in the table, every table action's
+        # necessary children (the necessary producers of its inputs), how many last steps
+        self.m_root = len(nec) if len(self.m_mask) and root else -1
+        table = [*nec, *root] if self.m_root >= 0 else []
+        pos = {a: x for x, a in enumerate(table)}
+        self.m_child = np.full((max(len(table), 1), kin), -1, dtype=np.int64)
+        for x, a in enumerate(table):
+            for z, j in enumerate(g.inputs[a]):
+                if len(g.producers[j]) == 1 and g.producers[j][0] in pos:
+                    self.m_child[x, z] = pos[g.producers[j][0]]
+        self.last_steps = LAST_STEPS
         # small graphs: the state fits two int64s and the kernel decodes it itself
         self.packed = bits * g.n_items < 63 and g.n_items < 63
         self.pm_arr = np.array(g.part_mask if len(g.problem.parts) <= 62 else [0] * g.n_items, dtype=np.int64)
@@ -240,6 +295,9 @@ class CriticalPath:
             _low_part(self.m_mask),
             np.zeros(64, dtype=np.int64),  # scratch: owners of parts
             *kernels.pairing_workspace(len(self.m_mask)),  # scratch: the Hungarian method
+            self.m_root,
+            self.m_child,
+            self.last_steps,
         )
         self._scratch = tuple(np.empty(g.n_items, dtype=np.int64) for _ in range(3))
         if compiled:  # load (or compile) the kernel now, outside any timed search
@@ -264,23 +322,36 @@ class CriticalPath:
         """The bound has a dear term (pairing) that :meth:`cheap` leaves out."""
         return len(self.m_mask) > 0
 
+    @property
+    def deep(self) -> bool:
+        """The pairing term looks at more than one last step (:meth:`middle` looks at one)."""
+        return self.staged and self.m_root >= 0 and self.last_steps > 1
+
     def cheap(self, code: int, mask: int) -> float:
         """The bound without the pairing term (a lower bound on it, as cheap as it comes)."""
-        return self(code, mask, full=False)
+        return self(code, mask, 0)
 
-    def __call__(self, code: int, mask: int, full: bool = True) -> float:
+    def middle(self, code: int, mask: int) -> float:
+        """The bound with one last step in the pairing term (a lower bound on the whole)."""
+        return self(code, mask, 1)
+
+    def __call__(self, code: int, mask: int, depth: int = -1) -> float:
+        """The bound; ``depth`` 0 leaves out the pairing term, 1 looks at one last step before
+        the goal's action, -1 (the default) at ``last_steps``."""
         g = self.g
+        if depth < 0:
+            depth = self.last_steps
         if mask >> g.goal & 1:
             return 0.0
         if self.compiled and self.packed:
             return float(
                 kernels.state_bound(
-                    self.table, code, mask, self.bits, self.track, self.pm_arr, *self._scratch, full
+                    self.table, code, mask, self.bits, self.track, self.pm_arr, *self._scratch, depth
                 )
             )
         present, builder = self.decode(code, mask)
         if not self.compiled:
-            return self.python(present, builder, full)
+            return self.python(present, builder, depth)
         pms = [self.part_mask[i] for i in present] if len(self.nec_lb) else []
         return float(
             kernels.critical_path_bound(
@@ -288,13 +359,15 @@ class CriticalPath:
                 np.array(present, dtype=np.int64),
                 np.array(builder, dtype=np.int64),
                 np.array(pms, dtype=np.int64),
-                full,
+                depth,
             )
         )
 
-    def python(self, present: list[int], builder: list[int], full: bool = True) -> float:
+    def python(self, present: list[int], builder: list[int], depth: int = -1) -> float:
         """The kernel's definition in plain Python (the reference the kernel is tested against)."""
         g = self.g
+        if depth < 0:
+            depth = self.last_steps
         nw, ho = g.n_agents, g.hand_over
         A = [INF] * g.n_items
         AW = [INF] * g.n_items
@@ -332,16 +405,50 @@ class CriticalPath:
             if not any(om & pm == om for pm in pms)
         ]
         h = max(h, self.root_lb + sum(remaining[::per]))
-        if full and len(self.m_mask):
+        if depth > 0 and len(self.m_mask):
             from scipy.optimize import linear_sum_assignment
 
-            left = [x for x, om in enumerate(self.m_mask.tolist()) if not any(om & pm == om for pm in pms)]
-            weights = self.m_w[np.ix_(left, left)]
-            rows, cols = linear_sum_assignment(weights)
-            h = max(h, float(weights[rows, cols].sum()))
+            def matching(among: set[int]) -> float:
+                keep = sorted(among)
+                if not keep:
+                    return 0.0
+                sub = self.m_w[np.ix_(keep, keep)]
+                rows, cols = linear_sum_assignment(sub)
+                return float(sub[rows, cols].sum())
+
+            left = {x for x, om in enumerate(self.m_mask.tolist()) if not any(om & pm == om for pm in pms)}
+            hm = matching(left)
+            r = self.m_root
+            if r in left:  # (4b): the last steps before the goal's action
+                kids = {c for c in self.m_child[r].tolist() if c in left}
+                if kids:
+                    hm = float(self.m_w[r, r]) + self._last_steps(left - {r}, kids, depth, matching)
+            h = max(h, hm)
         if self.scale > 0:
             h = math.ceil(h * self.scale - 1e-9) / self.scale
         return h
+
+    def _last_steps(
+        self, rest: set[int], roots: set[int], depth: int, matching: Callable[[set[int]], float]
+    ) -> float:
+        """min over the possible last steps S ⊆ roots (one action, or two that can pair) of
+        cost(S) + the same over the roots once S is done (``depth`` levels), at the bottom the
+        pairing bound of what is left (``matching(actions)``)."""
+        mw = self.m_w
+        order = sorted(roots)
+        lasts: list[tuple[int, ...]] = [(c,) for c in order]
+        lasts += [(c, d) for c in order for d in order if c < d and mw[c, d] < PAIR_NEVER]
+        best = INF
+        for z in lasts:
+            step = float(mw[z[0], z[0]] if len(z) == 1 else 2.0 * mw[z[0], z[1]])
+            left = rest - set(z)
+            if depth > 1:
+                below = (roots - set(z)) | {c for q in z for c in self.m_child[q].tolist() if c in left}
+                value = self._last_steps(left, below, depth - 1, matching) if below else 0.0
+            else:
+                value = matching(left)
+            best = min(best, step + value)
+        return best
 
 
 def _thesis(g: Graph) -> Heuristic:
