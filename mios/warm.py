@@ -47,10 +47,13 @@ def warm(scene: str = "insertion") -> float:
 
 
 def warm_planner() -> None:
-    """The assembly planner's heuristic kernel (``mios-plan``)."""
+    """The assembly planner's kernels (``mios-plan``): the compiled search and the bound kernel the
+    Python engine calls."""
     from mios.planning import generators, parse_problem, plan
 
-    plan(parse_problem(generators.binary(1)))
+    problem = parse_problem(generators.binary(1))
+    plan(problem)
+    plan(problem, engine="python")  # the Python engine's own bound kernel (mios-plan --engine python)
 
 
 def main() -> int:

@@ -26,9 +26,11 @@ from typing import Any
 import numba
 import numpy as np
 
+from mios.jit import JIT_OPTIONS
+
 nb: Any = numba  # numba's decorators are untyped for mypy
 
-_JIT = {"cache": True, "nogil": True, "fastmath": False, "error_model": "numpy"}
+_JIT = JIT_OPTIONS
 # small helpers on the search's hot path are inlined into their callers, and the hot loop keeps
 # its arrays in plain variables: passing or returning arrays (and tuples of them) costs atomic
 # reference-count updates, which were half of the search's time
