@@ -33,10 +33,10 @@ def test_problem_parses_and_its_scene_takes_its_overrides(path: Path) -> None:
     assert pr.skill == "insertion" and pr.verdict == "physics" and pr.trials == 130
     params = resolve_params(make_scene(_scene(pr.name)), dict(pr.scene))
     assert params["grasp_force"] == pr.scene["grasp_force"]
-    # contact speed bounded below the impact that trips the skill's 40 N limit (all three thesis scenes)
+    # the cylinders' contact speed is bounded below the impact that trips the skill's 40 N limit
+    # (the skill's 20 mm/s default lies outside); the key's and the puzzle's domain is the wide one
     hi = pr.domain["v_contact_mps"][1]
-    if path.stem != "puzzle":
-        assert hi <= 0.015 < 0.02  # the skill's 20 mm/s default lies outside
+    assert hi <= 0.015 if path in CYLINDERS else hi == 0.05
 
 
 @pytest.mark.parametrize("path", CYLINDERS, ids=lambda p: p.stem)
