@@ -203,9 +203,13 @@ def test_trial_time_script_splits_a_trials_wall_time(tmp_path: Path) -> None:
     doc = json.loads((tmp_path / "trial_time.json").read_text())
     for name in ("board-move", "key"):
         m = doc["problems"][name]
-        assert m["trials"] == 2 == len(m["rows"]) and m["successes"] == 2  # the defaults succeed
+        assert m["trials"] == 2 == len(m["rows"])
+        assert m["successes"] == sum(bool(r["success"]) for r in m["rows"])
         assert 0 < m["reset_s_mean"] < m["total_s_mean"] and m["run_s_mean"] > 0
         assert 0.5 < m["robot_s_mean"] < 10 and m["us_per_robot_ms"] > 0
+    # the task board's move succeeds with its defaults; the key's defaults succeed on ~30 % of seeds
+    # since issue 12 made it a hard problem (40 N grasp, where it can slip): either outcome times
+    assert doc["problems"]["board-move"]["successes"] == 2
     assert doc["parallel"]["same_results"] is True and doc["parallel"]["throughput_ratio"] > 0
     bad = subprocess.run(
         [sys.executable, "scripts/experiments/trial_time.py", "--problems", "nope"],
