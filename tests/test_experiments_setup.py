@@ -175,30 +175,25 @@ def test_two_agents_learn_what_one_does(tmp_path: Path) -> None:
     assert bad.returncode != 0 and "skills" in bad.stdout + bad.stderr
 
 
-def test_trial_time_script_splits_a_trials_wall_time(tmp_path: Path) -> None:
-    """``scripts/experiments/trial_time.py`` over real daemons: per problem the reset, the task and
-    the robot time; one against two daemons on the same trials, with the same results."""
-    root = Path(__file__).resolve().parent.parent
-    proc = subprocess.run(
-        [
-            sys.executable,
-            "scripts/experiments/trial_time.py",
-            "--trials",
-            "2",
-            "--problems",
-            "board-move,key",
-            "--parallel",
-            "key",
-            "--out",
-            str(tmp_path),
-        ],
+def _trial_time(root: Path, args: list[str], timeout: float) -> subprocess.CompletedProcess[str]:
+    """``scripts/experiments/trial_time.py ARGS`` from the repository root."""
+    return subprocess.run(
+        [sys.executable, "scripts/experiments/trial_time.py", *args],
         cwd=root,
         env={**os.environ, "PYTHONPATH": "."},
         capture_output=True,
         text=True,
-        timeout=600,
+        timeout=timeout,
         check=False,
     )
+
+
+def test_trial_time_script_splits_a_trials_wall_time(tmp_path: Path) -> None:
+    """``scripts/experiments/trial_time.py`` over real daemons: per problem the reset, the task and
+    the robot time; one against two daemons on the same trials, with the same results."""
+    root = Path(__file__).resolve().parent.parent
+    args = ["--trials", "2", "--problems", "board-move,key", "--parallel", "key", "--out", str(tmp_path)]
+    proc = _trial_time(root, args, timeout=600)
     assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
     doc = json.loads((tmp_path / "trial_time.json").read_text())
     for name in ("board-move", "key"):
@@ -211,13 +206,5 @@ def test_trial_time_script_splits_a_trials_wall_time(tmp_path: Path) -> None:
     # since issue 12 made it a hard problem (40 N grasp, where it can slip): either outcome times
     assert doc["problems"]["board-move"]["successes"] == 2
     assert doc["parallel"]["same_results"] is True and doc["parallel"]["throughput_ratio"] > 0
-    bad = subprocess.run(
-        [sys.executable, "scripts/experiments/trial_time.py", "--problems", "nope"],
-        cwd=root,
-        env={**os.environ, "PYTHONPATH": "."},
-        capture_output=True,
-        text=True,
-        timeout=60,
-        check=False,
-    )
+    bad = _trial_time(root, ["--problems", "nope"], timeout=60)
     assert bad.returncode != 0 and "nope" in bad.stderr and "board-move" in bad.stderr

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import math
 import random
+from collections.abc import Callable
 from functools import cache
 from pathlib import Path
 
@@ -63,6 +64,19 @@ def check_plan(d: dict, result) -> None:
     assert total == pytest.approx(result.cost)
 
 
+def _cost_to_go(s: Search, goal: int) -> Callable[[int, int], float]:
+    """The exact cost-to-go of a search state (code, mask): exhaustive, memoised."""
+    goal_bit = 1 << goal
+
+    @cache
+    def to_go(code: int, mask: int) -> float:
+        if mask & goal_bit:
+            return 0.0
+        return min((c + to_go(c2, m2) for c, c2, m2, _ in s.successors(code, mask)), default=math.inf)
+
+    return to_go
+
+
 def test_planner_cost_equals_exhaustive_search_on_random_instances() -> None:
     n_possible = n_handover = n_impossible = n_far = 0
     for k, d in enumerate(instances(160)):
@@ -106,13 +120,7 @@ def test_heuristic_is_admissible_and_consistent_against_the_true_cost_to_go() ->
         except PlanImpossible:
             continue
         s = Search(g)
-        goal_bit = 1 << g.goal
-
-        @cache
-        def to_go(code: int, mask: int, s: Search = s, goal_bit: int = goal_bit) -> float:
-            if mask & goal_bit:
-                return 0.0
-            return min((c + to_go(c2, m2) for c, c2, m2, _ in s.successors(code, mask)), default=math.inf)
+        to_go = _cost_to_go(s, g.goal)
 
         basic = make_heuristic(g, "critical_path_basic", s.bits, s.track)
         for kind in ("critical_path", "critical_path_basic", "thesis"):
@@ -307,13 +315,7 @@ def test_last_step_bound_is_admissible_consistent_and_tighter_than_the_plain_pai
         plain.m_root = -1  # the pairing bound without the last-step term
         with_hand_over += g.hand_over > 0
         with_reach += bool(d.get("reach"))
-        goal_bit = 1 << g.goal
-
-        @cache
-        def to_go(code: int, mask: int, s: Search = s, goal_bit: int = goal_bit) -> float:
-            if mask & goal_bit:
-                return 0.0
-            return min((c + to_go(c2, m2) for c, c2, m2, _ in s.successors(code, mask)), default=math.inf)
+        to_go = _cost_to_go(s, g.goal)
 
         seen = {(s.start_code, s.start_mask)}
         todo = [(s.start_code, s.start_mask)]
@@ -321,7 +323,7 @@ def test_last_step_bound_is_admissible_consistent_and_tighter_than_the_plain_pai
             code, mask = todo.pop()
             hv = full(code, mask)
             assert hv <= to_go(code, mask) + 1e-9, "not admissible"
-            if not mask & goal_bit:
+            if not mask & (1 << g.goal):
                 assert hv == pytest.approx(full.python(*full.decode(code, mask)))
                 hp = plain.python(*plain.decode(code, mask))
                 h1 = full.middle(code, mask)  # one last step: between the two
