@@ -21,6 +21,12 @@ direction, i.e. the pad normal; the pads are the x–z plane):
   (F_g L_z about x, F_g L_x about z) and friction adds μ F_g w (the contacts move in opposite
   directions on the two pads, lever w/2 each; w the grasp width) — so a round peg (a line contact,
   L_x ≈ 0) spins about its own axis at μ F_g w, while a flat key bow does not turn in the hand;
+- fingertips with a V-groove (scene parameter ``pad_groove_deg``; the Franka Hand's own pads are
+  flat) seat a round part on two lines per pad, at ±a = r sin β from the pad's centre line, their
+  normals leaning β off the pad normal: each pad's F_g becomes F_g / cos β of normal force, the
+  pivot about the pad normal gets the lines' lever (`line_pivot_lever`, against L/4 for one
+  central line) and the walls' wedge, and sliding sideways means climbing a wall
+  (`_groove_load`); a part too big for the groove rests on the pads' edges;
 - these combine in an ellipsoidal limit surface, s² = Σ (load_i / cap_i)² ≤ 1 (the standard
   approximation of a patch contact's limit surface, Goyal, Ruina & Papadopoulos 1991; Howe &
   Cutkosky 1996);
@@ -63,10 +69,28 @@ LOST_ANGLE_RAD = 0.6
 
 # one float block per grasp: parameters, state, the TCP in the hand frame, scratch, and the
 # constraint rows of every equality (to find the weld's rows among MuJoCo's equality rows)
-P_MU, P_FG, P_W, P_GT, P_GR, P_X0, P_X1, P_Z0, P_Z1, P_LINE, P_DT, P_WEIGHT, P_OBJ, P_HAND, P_EQ, P_TS = (
-    range(16)
-)
-P_SIZE = 16
+(
+    P_MU,
+    P_FG,
+    P_W,
+    P_GT,
+    P_GR,
+    P_X0,
+    P_X1,
+    P_Z0,
+    P_Z1,
+    P_LINE,
+    P_DT,
+    P_WEIGHT,
+    P_OBJ,
+    P_HAND,
+    P_EQ,
+    P_TS,
+    P_GA,
+    P_GCOS,
+    P_GTAN,
+) = range(19)
+P_SIZE = 19
 OFF_ST = P_SIZE
 # state: accumulated slip in G (x, z, m), rotation vector (3, rad), last s, lost flag, load (6)
 S_DX, S_DZ, S_RX, S_RY, S_RZ, S_LOAD, S_LOST, S_FX, S_FY, S_FZ, S_MX, S_MY, S_MZ = range(13)
@@ -198,6 +222,50 @@ def load_from_rows(efc_force: np.ndarray, eq_active: np.ndarray, blk: np.ndarray
 
 
 @nb.njit(**_JIT)
+def line_pivot_lever(a: float, L: float) -> float:
+    """The mean distance from the patch centre of a contact line of length ``L`` at lateral
+    offset ``a``: (1/L) ∫ √(a² + z²) dz over z ∈ [−L/2, L/2] — the lever of its friction about
+    the pad normal (uniform pressure). L/4 for a line through the centre (a = 0)."""
+    h = 0.5 * L
+    if h <= 0.0:
+        return a
+    if a <= 0.0:
+        return 0.5 * h
+    return 0.5 * (math.sqrt(a * a + h * h) + (a * a / h) * math.asinh(h / a))
+
+
+@nb.njit(**_JIT)
+def _groove_load(
+    prm: np.ndarray, lx: float, lz: float, Fx: float, Fz: float, Mx: float, My: float, Mz: float
+) -> tuple[float, float, float, float, float, float]:
+    """The normalised load s and the capacities (lateral x, axial z, moments about x, y, z) of a
+    round part seated in V-grooved pads. Each pad's groove touches the part along two lines at
+    ±a from the pad's centre line, whose normals lean β off the pad normal (a = r sin β), so each
+    pad's grasp force F_g becomes F_g / cos β of normal force, shared by the two lines:
+
+    - axial slide (z): friction, 2 μ F_g / cos β;
+    - lateral slide (x): the part would have to climb a groove wall against the grasp force
+      (2 F_g tan β, frictionless wedge) on top of friction 2 μ F_g / cos β;
+    - pivot about the pad normal (y): the lines' friction at their mean lever
+      `line_pivot_lever` (a, L) — 2 μ F_g / cos β · ρ(a, L), against L/4 for the flat pad's single
+      central line — plus the walls' wedge against the part's ends moving sideways, F_g tan β L/4
+      per pad;
+    - spin about the part's axis (z) and tilt toward a pad (x): as for flat pads with the normal
+      force F_g / cos β in the friction terms.
+    """
+    mu, fg, w = prm[P_MU], prm[P_FG], prm[P_W]
+    fn = fg / prm[P_GCOS]  # the normal force of each pad's two lines
+    wedge = fg * prm[P_GTAN]
+    cap_tz = 2.0 * mu * fn + 1e-9
+    cap_tx = cap_tz + 2.0 * wedge
+    cap_y = 2.0 * mu * fn * line_pivot_lever(prm[P_GA], lz) + 0.5 * wedge * lz + 1e-12
+    cap_x = mu * fn * w + fg * lz + 1e-12
+    cap_z = mu * fn * w + fg * lx + 1e-12
+    s2 = (Fx / cap_tx) ** 2 + (Fz / cap_tz) ** 2 + (My / cap_y) ** 2 + (Mx / cap_x) ** 2 + (Mz / cap_z) ** 2
+    return math.sqrt(s2), cap_tx, cap_tz, cap_x, cap_y, cap_z
+
+
+@nb.njit(**_JIT)
 def slip_step(
     efc_force: np.ndarray,  # (nefc,) MuJoCo's constraint forces of the last step
     eq_active: np.ndarray,  # (neq,) bool
@@ -251,20 +319,24 @@ def slip_step(
         return LOST
     if prm[P_LINE] > 0.0:
         lx = min(lx, prm[P_LINE])
-    mu_fg = prm[P_MU] * prm[P_FG]
-    cap_t = 2.0 * mu_fg + 1e-9
-    cap_y = 2.0 * mu_fg * math.sqrt(lx * lx + lz * lz) / 4.0 + 1e-12
-    cap_x = mu_fg * prm[P_W] + prm[P_FG] * lz + 1e-12
-    cap_z = mu_fg * prm[P_W] + prm[P_FG] * lx + 1e-12
-    ft = math.sqrt(Fx * Fx + Fz * Fz)
-    s2 = (ft / cap_t) ** 2 + (My / cap_y) ** 2 + (Mx / cap_x) ** 2 + (Mz / cap_z) ** 2
-    s = math.sqrt(s2)
+    if prm[P_GA] > 0.0:  # a round part in V-grooved pads: two contact lines per pad
+        s, cap_t, cap_tz, cap_x, cap_y, cap_z = _groove_load(prm, lx, lz, Fx, Fz, Mx, My, Mz)
+    else:
+        mu_fg = prm[P_MU] * prm[P_FG]
+        cap_t = 2.0 * mu_fg + 1e-9
+        cap_tz = cap_t
+        cap_y = 2.0 * mu_fg * math.sqrt(lx * lx + lz * lz) / 4.0 + 1e-12
+        cap_x = mu_fg * prm[P_W] + prm[P_FG] * lz + 1e-12
+        cap_z = mu_fg * prm[P_W] + prm[P_FG] * lx + 1e-12
+        ft = math.sqrt(Fx * Fx + Fz * Fz)
+        s2 = (ft / cap_t) ** 2 + (My / cap_y) ** 2 + (Mx / cap_x) ** 2 + (Mz / cap_z) ** 2
+        s = math.sqrt(s2)
     st[S_LOAD] = s
     if s <= 1.0:
         return HOLD
     k = (1.0 - 1.0 / s) * prm[P_DT] / s
     dx = -prm[P_GT] * k * Fx / cap_t
-    dz = -prm[P_GT] * k * Fz / cap_t
+    dz = -prm[P_GT] * k * Fz / cap_tz
     ax = -prm[P_GR] * k * Mx / cap_x
     ay = -prm[P_GR] * k * My / cap_y
     az = -prm[P_GR] * k * Mz / cap_z

@@ -32,6 +32,20 @@ STALL_CYCLES = 30
 FINGER_COUPLING_SOLREF = (0.004, 1.0)
 
 
+def groove_contact(radius_m: float, groove_rad: float) -> tuple[float, float, float]:
+    """Where a round part of ``radius_m`` touches a pad with a V-groove of included angle
+    ``groove_rad``: the contact lines' offset a from the pad's centre line and cos β, tan β of
+    their normals' lean off the pad normal. The walls' normals lean β = (π − angle)/2; a part too
+    big for the groove rests on its edges, the pad's sides at ±``PAD_HALF_X_M`` (then the normal
+    is radial: sin β = a / r). (0, 1, 0) for flat pads: the grasp's flat-pad model."""
+    if groove_rad >= math.pi - 1e-9 or radius_m <= 0.0:
+        return 0.0, 1.0, 0.0
+    beta = 0.5 * (math.pi - groove_rad)
+    a = min(radius_m * math.sin(beta), gk.PAD_HALF_X_M)
+    beta = math.asin(a / radius_m)
+    return a, math.cos(beta), math.tan(beta)
+
+
 class SimGripper:
     def __init__(self, model: mujoco.MjModel, data: mujoco.MjData, graspable: tuple[str, ...]) -> None:
         self.m, self.d = model, data
@@ -55,6 +69,9 @@ class SimGripper:
         self.grasped: str | None = None
         self.grasp_force_N = 0.0
         self.friction = gk.GRASP_FRICTION
+        #: the included angle of a V-groove in the fingertip pads (rad; π: the Franka Hand's flat
+        #: pads). Scene parameter ``pad_groove_deg``; it shapes the hold of round parts only.
+        self.pad_groove_rad = math.pi
         self._tcp = model.body("panda_hand_tcp").id
         self._blk = np.zeros(gk.block_size(model.neq))
         self._prm = self._blk[: gk.P_SIZE]
@@ -184,6 +201,8 @@ class SimGripper:
         prm[gk.P_GT], prm[gk.P_GR], prm[gk.P_DT] = gk.SLIP_GAIN_T, gk.SLIP_GAIN_R, m.opt.timestep
         prm[gk.P_X0], prm[gk.P_X1], prm[gk.P_Z0], prm[gk.P_Z1] = x0, x1, z0, z1
         prm[gk.P_LINE] = gk.LINE_CONTACT_WIDTH_M if line else 0.0
+        if line:
+            prm[gk.P_GA], prm[gk.P_GCOS], prm[gk.P_GTAN] = groove_contact(0.5 * (x1 - x0), self.pad_groove_rad)
         # the body's load compensation is a fictitious force on the object: the fingers carry it
         prm[gk.P_WEIGHT] = (
             float(m.body_subtreemass[bid]) * -float(m.opt.gravity[2]) if self.compensate_load else 0.0

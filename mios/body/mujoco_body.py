@@ -17,6 +17,7 @@
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import mujoco
@@ -155,6 +156,7 @@ class MujocoBody:
         self.placement = self.scene.place(m, d, self._params, rng)
         init = self.scene.initial(self._params)
         d.qpos[self._qadr] = init.q
+        self.gripper_sim.pad_groove_rad = math.radians(self._params["pad_groove_deg"])
         self.gripper_sim.reset(init.gripper_width_m, init.grasped, init.grasp_force_N)
         self._error = None
         self._brakes = False

@@ -19,6 +19,7 @@ task's start is not re-run. The README states the tolerance reached.
 from __future__ import annotations
 
 import contextlib
+import math
 import os
 from dataclasses import dataclass
 from typing import Any
@@ -185,7 +186,15 @@ def _restore_gripper(body: Any, g: dict[str, Any] | None) -> tuple[str, ...]:
     for name in ("eq_data", "geom_conaffinity", "body_gravcomp", "actuator_forcerange"):
         arr = getattr(m, name)
         arr[...] = np.asarray(g[name], dtype=arr.dtype).reshape(arr.shape)
-    sim._blk[:] = g["blk"]
+    blk = np.asarray(g["blk"], dtype=float)
+    if blk.shape != sim._blk.shape:
+        raise ValidationError(
+            "recording",
+            f"its grasp state has {blk.size} values, this version's grasp model {sim._blk.size}: "
+            "it was recorded by another version of mios and cannot be re-simulated here",
+        )
+    sim._blk[:] = blk
+    sim.pad_groove_rad = float(g.get("pad_groove_rad", math.pi))
     sim.grasped, sim._held = g["grasped"], g["held"]
     sim.grasp_force_N, sim.friction = g["grasp_force_N"], g["friction"]
     sim._target, sim._goal, sim._stall = g["target"], g["goal"], g["stall"]

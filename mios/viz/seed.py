@@ -86,6 +86,7 @@ def capture_start(lp: Any, body: Any) -> dict[str, Any]:
             "held": g._held,
             "grasp_force_N": float(g.grasp_force_N),
             "friction": float(g.friction),
+            "pad_groove_rad": float(g.pad_groove_rad),
             "target": float(g._target),
             "goal": float(g._goal),
             "stall": int(g._stall),

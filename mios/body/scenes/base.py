@@ -63,6 +63,14 @@ COMMON_PARAMS: dict[str, ParamSpec] = {
         doc="scale of the force/torque sensing model (mios.body.sensing): 1 = the Panda's datasheet "
         "figures, 0 = ideal sensing",
     ),
+    "pad_groove_deg": ParamSpec(
+        180.0,
+        60.0,
+        180.0,
+        "deg",
+        doc="included angle of a V-groove in the fingertip pads (mios.body.grasp): 180 = the Franka "
+        "Hand's flat pads; a groove holds round parts along two lines per pad",
+    ),
 }
 
 
