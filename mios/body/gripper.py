@@ -202,7 +202,8 @@ class SimGripper:
         prm[gk.P_X0], prm[gk.P_X1], prm[gk.P_Z0], prm[gk.P_Z1] = x0, x1, z0, z1
         prm[gk.P_LINE] = gk.LINE_CONTACT_WIDTH_M if line else 0.0
         if line:
-            prm[gk.P_GA], prm[gk.P_GCOS], prm[gk.P_GTAN] = groove_contact(0.5 * (x1 - x0), self.pad_groove_rad)
+            groove = groove_contact(0.5 * (x1 - x0), self.pad_groove_rad)
+            prm[gk.P_GA], prm[gk.P_GCOS], prm[gk.P_GTAN] = groove
         # the body's load compensation is a fictitious force on the object: the fingers carry it
         prm[gk.P_WEIGHT] = (
             float(m.body_subtreemass[bid]) * -float(m.opt.gravity[2]) if self.compensate_load else 0.0
