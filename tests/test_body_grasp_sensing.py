@@ -16,6 +16,7 @@ from hypothesis import strategies as st
 
 from mios.body import grasp as gk
 from mios.body import sensing
+from mios.body.gripper import groove_contact
 from mios.body.mujoco_body import MujocoBody
 from mios.control.command import GripperRequest
 from tests.physics import make_loop, run
@@ -86,6 +87,83 @@ def test_pivot_limit_is_torsional_friction_of_the_line_contact() -> None:
     F[4] = 1.05 * cap
     code, rel = _step(_block(mu, fg, 0.01), F)
     assert code == gk.SLIPPING and rel[3] < 1.0  # the relative orientation turned
+
+
+@settings(max_examples=80, deadline=None)
+@given(a=st.floats(0.0, 0.02), L=st.floats(1e-4, 0.04))
+def test_the_line_pivot_lever_is_the_mean_distance_along_the_line(a: float, L: float) -> None:
+    """ρ(a, L) = (1/L) ∫ √(a² + z²) dz over the line against a 2001-point Simpson quadrature."""
+    z = np.linspace(-L / 2, L / 2, 2001)
+    f = np.hypot(a, z)
+    h = z[1] - z[0]
+    quad = h / 3 * (f[0] + f[-1] + 4 * f[1:-1:2].sum() + 2 * f[2:-1:2].sum()) / L
+    assert gk.line_pivot_lever(a, L) == pytest.approx(quad, rel=1e-6, abs=1e-12)
+    assert gk.line_pivot_lever(0.0, L) == pytest.approx(L / 4)
+
+
+def test_groove_contact_lines_and_a_part_too_big_for_the_groove() -> None:
+    assert groove_contact(0.01, math.pi) == (0.0, 1.0, 0.0)  # flat pads: the flat-pad model
+    a, c, t = groove_contact(0.005, math.radians(90.0))  # a 10 mm peg sits in the 90° V
+    assert a == pytest.approx(0.005 * math.sin(math.pi / 4)) and c == pytest.approx(math.cos(math.pi / 4))
+    assert t == pytest.approx(1.0)
+    a, c, t = groove_contact(0.03, math.radians(90.0))  # a 60 mm peg rests on the pad's edges
+    assert a == gk.PAD_HALF_X_M and math.sqrt(1 - c * c) == pytest.approx(gk.PAD_HALF_X_M / 0.03)
+
+
+def _groove_block(mu: float, fg: float, r: float, groove_deg: float) -> np.ndarray:
+    blk = _block(mu, fg, 2 * r)
+    blk[gk.P_GA], blk[gk.P_GCOS], blk[gk.P_GTAN] = groove_contact(r, math.radians(groove_deg))
+    return blk
+
+
+def test_a_v_groove_carries_the_pivot_that_turns_a_peg_in_flat_pads() -> None:
+    """A 20 mm peg at 70 N, pivot about the pad normal: flat pads hold 0.52 Nm; a 90° groove's two
+    lines per pad at ±7.1 mm hold 2 μ F_g/cos β ρ(a, L) + F_g tan β L/2 (≈ 2.0 Nm), computed here by
+    quadrature; just below it holds, just above it slips."""
+    mu, fg, r = 0.8, 70.0, 0.01
+    lz = 2 * gk.PAD_HALF_Z_M
+    a, beta = r * math.sin(math.pi / 4), math.pi / 4
+    z = np.linspace(-lz / 2, lz / 2, 4001)
+    rho = float(np.trapezoid(np.hypot(a, z), z)) / lz
+    cap = 2 * mu * fg / math.cos(beta) * rho + fg * math.tan(beta) * lz / 2
+    assert 1.9 < cap < 2.1
+    F = np.zeros(6)
+    F[4] = 0.8  # Nm: beyond the flat pads' 0.52 Nm
+    assert _step(_block(mu, fg, 2 * r), F)[0] == gk.SLIPPING
+    blk = _groove_block(mu, fg, r, 90.0)
+    assert _step(blk, F)[0] == gk.HOLD
+    assert blk[gk.OFF_ST + gk.S_LOAD] == pytest.approx(0.8 / cap, rel=1e-4)
+    F[4] = 0.97 * cap
+    assert _step(_groove_block(mu, fg, r, 90.0), F)[0] == gk.HOLD
+    F[4] = 1.03 * cap
+    assert _step(_groove_block(mu, fg, r, 90.0), F)[0] == gk.SLIPPING
+
+
+def test_a_v_groove_resists_a_sideways_push_by_its_walls_and_an_axial_one_by_friction() -> None:
+    mu, fg, r = 0.8, 40.0, 0.01
+    c, t = math.cos(math.pi / 4), 1.0
+    F = np.zeros(6)
+    F[0] = 1.2 * 2 * mu * fg  # sideways, beyond what flat pads' friction holds
+    assert _step(_block(mu, fg, 2 * r), F)[0] == gk.SLIPPING
+    assert _step(_groove_block(mu, fg, r, 90.0), F)[0] == gk.HOLD  # climbing a wall: + 2 F_g tan β
+    F[0] = 1.02 * (2 * mu * fg / c + 2 * fg * t)
+    assert _step(_groove_block(mu, fg, r, 90.0), F)[0] == gk.SLIPPING
+    F[:] = 0.0
+    F[2] = 0.98 * 2 * mu * fg / c  # along the axis: the walls' normal force F_g / cos β, friction
+    assert _step(_groove_block(mu, fg, r, 90.0), F)[0] == gk.HOLD
+    F[2] = 1.02 * 2 * mu * fg / c
+    code, rel = _step(_groove_block(mu, fg, r, 90.0), F)
+    assert code == gk.SLIPPING and rel[2] < 0.0
+
+
+def test_flat_pads_of_180_degrees_are_the_flat_pad_model_bit_for_bit() -> None:
+    rng = np.random.default_rng(7)
+    for _ in range(50):
+        F = rng.normal(0.0, [40.0, 40.0, 40.0, 0.5, 0.5, 0.5])
+        flat, groove = _block(0.8, 40.0, 0.02), _groove_block(0.8, 40.0, 0.01, 180.0)
+        (c1, rel1), (c2, rel2) = _step(flat, F), _step(groove, F)
+        assert c1 == c2 and np.array_equal(rel1, rel2)  # the same slip, to the last bit
+        assert np.array_equal(flat[gk.OFF_ST :], groove[gk.OFF_ST :])  # the same state and load
 
 
 def test_the_cheap_weld_reading_equals_the_constraint_jacobian() -> None:
@@ -233,3 +311,17 @@ def test_arm_reading_and_command_are_mujocos_own_arrays() -> None:
     b.unlock_brakes()
     b.control(np.full(7, np.nan))
     assert b.error is not None and "non-finite" in b.error and np.all(d.ctrl[:7] == 0.0)
+
+
+def test_the_groove_shapes_the_hold_of_round_parts_only_and_a_bad_angle_is_refused() -> None:
+    from mios.errors import ValidationError
+
+    peg = MujocoBody("cylinder", overrides={"pad_groove_deg": 90.0})
+    blk = peg.gripper_sim._blk
+    assert blk[gk.P_GA] == pytest.approx(0.01 * math.sin(math.pi / 4), rel=1e-3)  # the 20 mm peg
+    key = MujocoBody("key", overrides={"pad_groove_deg": 90.0})
+    assert key.gripper_sim._blk[gk.P_GA] == 0.0  # a flat bow bridges the groove: flat-pad model
+    assert MujocoBody("cylinder").gripper_sim._blk[gk.P_GA] == 0.0  # default: flat pads
+    with pytest.raises(ValidationError, match="pad_groove_deg") as err:
+        MujocoBody("cylinder", overrides={"pad_groove_deg": 30.0})
+    assert err.value.data["valid"] == [60.0, 180.0] and err.value.field == "overrides.pad_groove_deg"

@@ -10,7 +10,8 @@
   40 N the same set lets the peg pivot in the fingers on entry, and the tilted peg wedges;
 - the family's 60 mm, 534 g aluminium peg at 70 N turns in the fingers under a ~0.45 Nm tilt
   wiggle (the grasp's whole pivot capacity, 0.52 Nm) and stops short; a 60 g peg of the same
-  size carries the same wiggle to the bottom, and so does the heavy one without it;
+  size carries the same wiggle to the bottom, and so does the heavy one without it, and in
+  V-grooved fingertips the heavy one with it;
 - every thesis scene has ``hole``/``hole_approach`` and a physics verdict.
 """
 
@@ -135,6 +136,25 @@ def test_a_heavy_wide_peg_turns_in_the_fingers_under_a_wiggle_that_a_light_one_c
     insert(heavy, seed=1117225019, **{**WIDE, "wiggle_a": NO_WIGGLE})
     ph = heavy.body.scene_physics()
     assert ph is not None and ph["success"] and ph["slip_angle_rad"] < 1e-4, ph
+
+
+def test_v_grooved_fingertips_keep_the_heavy_peg_aligned_under_the_same_wiggle() -> None:
+    """The 534 g peg of the test above, at the same 70 N and wiggle, held in 90° V-grooved pads
+    (two contact lines per pad: 1.39 Nm of pivot capacity instead of 0.52 Nm): it does not turn
+    in the hand and reaches the bottom, on the seed where the flat pads let it turn and on others
+    (probe: 10/10 seeds against 6/10 with flat pads)."""
+    d60 = {"peg_radius": 0.03, "clearance": 0.00005, "offset_xy_max": 0.001, "grasp_force": 70.0}
+    grooved = make_loop("cylinder", peg_mass=0.534, pad_groove_deg=90.0, **d60)
+    for seed in (1117225019, 2002, 2003):
+        if grooved.fault is not None:
+            grooved.clear_error()
+        insert(grooved, seed=seed, **WIDE)
+        ph = grooved.body.scene_physics()
+        assert ph is not None and ph["success"] and ph["slip_angle_rad"] < 1e-3, (seed, ph)
+    flat = make_loop("cylinder", peg_mass=0.534, **d60)
+    insert(flat, seed=2002, **WIDE)
+    ph = flat.body.scene_physics()
+    assert ph is not None and not ph["success"] and ph["slip_angle_rad"] > 0.003, ph
 
 
 @pytest.mark.parametrize("scene", ["cylinder", "puzzle", "key"])

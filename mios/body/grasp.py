@@ -229,7 +229,7 @@ def line_pivot_lever(a: float, L: float) -> float:
     h = 0.5 * L
     if h <= 0.0:
         return a
-    if a <= 0.0:
+    if a <= 1e-12:  # a² asinh(h/a)/h → 0 (and asinh(h/a) overflows for subnormal a)
         return 0.5 * h
     return 0.5 * (math.sqrt(a * a + h * h) + (a * a / h) * math.asinh(h / a))
 
