@@ -30,7 +30,8 @@ SCENE_OF = {"thesis_cylinder": "cylinder", "thesis_puzzle": "puzzle", "thesis_ke
 
 def run(problem_path: Path, seeds: int, detail: bool = False) -> dict[str, object]:
     pr = load_problem(problem_path)
-    scene = SCENE_OF.get(pr.name, "cylinder" if pr.name.startswith("cylinder_d") else "insertion")
+    cylinder = pr.name.startswith(("cylinder_d", "thesis_cylinder"))  # the family, cylinder_vgroove
+    scene = SCENE_OF.get(pr.name, "cylinder" if cylinder else "insertion")
     overrides = dict(pr.scene)
     loop = CoreLoop(MujocoBody(scene, overrides=overrides), warm_ups=(warm_up_skill_kernels,))
     reg = default_registry()
