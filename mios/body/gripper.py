@@ -6,7 +6,9 @@ stall on an object within [width - ε_inner, width + ε_outer]. A successful gra
 body holds it with friction at the grasp force (:mod:`mios.body.grasp`): a stiff weld between hand
 and object whose set-point slips when the load exceeds what friction at that force can carry, so
 the object can slide, turn in the hand or fall out (then the fingers close on nothing and the
-grasp is lost); opening the gripper releases it.
+grasp is lost); opening the gripper releases it. The fingertips are flat pads (the Franka Hand's
+own) or pads with a V-groove (``pad_groove_rad``, set from the scene parameter ``pad_groove_deg``),
+which seat a round part on two lines per pad (`groove_contact`).
 """
 
 from __future__ import annotations
