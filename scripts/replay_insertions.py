@@ -75,6 +75,7 @@ def main() -> None:
     ap.add_argument("--trials", default="", help="comma-separated trial numbers (trials.jsonl)")
     ap.add_argument("--label", default="", help="a validated candidate's label (validation.jsonl)")
     ap.add_argument("--scene", default="{}", help="JSON scene overrides on top of the problem's")
+    ap.add_argument("--t-max", type=float, default=None, help="the skill's t_max (default: the problem's)")
     a = ap.parse_args()
     prob = load_problem(a.problem)
     overrides = {**prob.scene, **json.loads(a.scene)}
@@ -89,7 +90,7 @@ def main() -> None:
     loop = CoreLoop(MujocoBody("cylinder", overrides=overrides), warm_ups=(warm_up,))
     reg = default_registry()
     for row in rows:
-        print(replay(loop, reg, overrides, row, prob.t_max), flush=True)
+        print(replay(loop, reg, overrides, row, prob.t_max if a.t_max is None else a.t_max), flush=True)
 
 
 if __name__ == "__main__":
