@@ -18,11 +18,13 @@ from services.learning.problem import load_problem
 ROOT = Path(__file__).resolve().parents[1]
 PROBLEMS = ROOT / "config" / "problems"
 SCENE = {"thesis_cylinder": "cylinder", "thesis_puzzle": "puzzle", "thesis_key": "key"}
-CYLINDERS = [PROBLEMS / "cylinder.toml", *sorted((PROBLEMS / "cylinder_family").glob("d*.toml"))]
+FAMILY = sorted((PROBLEMS / "cylinder_family").glob("d*.toml"))
+CYLINDERS = [PROBLEMS / "cylinder.toml", PROBLEMS / "cylinder_vgroove.toml", *FAMILY]
 
 
 def _scene(name: str) -> str:
-    return SCENE.get(name, "cylinder" if name.startswith("cylinder_d") else "insertion")
+    cylinder = name.startswith(("cylinder_d", "thesis_cylinder"))
+    return SCENE.get(name, "cylinder" if cylinder else "insertion")
 
 
 @pytest.mark.parametrize(
@@ -57,7 +59,7 @@ def test_cylinder_spiral_covers_the_placement_within_the_chamfers_capture(path: 
 
 
 def test_family_pegs_weigh_as_aluminium_and_the_scene_takes_the_60_mm_one() -> None:
-    for path in CYLINDERS[1:]:
+    for path in FAMILY:
         pr = load_problem(path)
         r = pr.scene["peg_radius"]
         expected = 2700.0 * math.pi * r * r * 0.07
@@ -66,3 +68,13 @@ def test_family_pegs_weigh_as_aluminium_and_the_scene_takes_the_60_mm_one() -> N
     with pytest.raises(ValidationError) as err:
         resolve_params(make_scene("cylinder"), {"peg_mass": 1.5})
     assert err.value.field == "overrides.peg_mass"
+
+
+def test_the_grooved_problems_differ_from_their_flat_pad_originals_only_by_the_fingertips() -> None:
+    """cylinder_vgroove.toml is cylinder.toml held in 90° V-grooved pads; the whole family shares
+    that hold (a transfer family varies the part, not the hand)."""
+    flat, grooved = load_problem(PROBLEMS / "cylinder.toml"), load_problem(PROBLEMS / "cylinder_vgroove.toml")
+    assert grooved.scene == {**flat.scene, "pad_groove_deg": 90.0} and "pad_groove_deg" not in flat.scene
+    assert grooved.domain == flat.domain and grooved.t_max == flat.t_max and grooved.cost == flat.cost
+    assert grooved.name != flat.name  # its own experiments and knowledge
+    assert {load_problem(p).scene["pad_groove_deg"] for p in FAMILY} == {90.0}
