@@ -325,3 +325,25 @@ def test_the_groove_shapes_the_hold_of_round_parts_only_and_a_bad_angle_is_refus
     with pytest.raises(ValidationError, match="pad_groove_deg") as err:
         MujocoBody("cylinder", overrides={"pad_groove_deg": 30.0})
     assert err.value.data["valid"] == [60.0, 180.0] and err.value.field == "overrides.pad_groove_deg"
+
+
+def test_a_recorded_grasp_state_of_another_layout_is_refused_not_misread() -> None:
+    """Re-simulation restores the gripper's grasp block from the task's start record; a block of
+    another length (recorded before the grooved-pad parameters existed) would shift every field:
+    a clear error instead. A block of this version restores, with its fingertips."""
+    from mios.errors import ValidationError
+    from mios.viz.resim import _restore_gripper
+    from mios.viz.seed import capture_start
+
+    loop = make_loop("cylinder", pad_groove_deg=90.0)
+    src = loop.body
+    start = capture_start(loop, src)
+    g = dict(start["gripper"])
+    dst = MujocoBody("cylinder")
+    _restore_gripper(dst, g)
+    assert np.array_equal(dst.gripper_sim._blk, src.gripper_sim._blk)
+    assert dst.gripper_sim.pad_groove_rad == pytest.approx(math.radians(90.0))
+    old = dict(g, blk=np.asarray(g["blk"])[:-3])  # the layout before P_GA, P_GCOS, P_GTAN
+    with pytest.raises(ValidationError, match="another version of mios") as err:
+        _restore_gripper(MujocoBody("cylinder"), old)
+    assert err.value.field == "recording"
