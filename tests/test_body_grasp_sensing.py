@@ -16,7 +16,6 @@ from hypothesis import strategies as st
 
 from mios.body import grasp as gk
 from mios.body import sensing
-from mios.body.gripper import groove_contact
 from mios.body.mujoco_body import MujocoBody
 from mios.control.command import GripperRequest
 from tests.physics import make_loop, run
@@ -102,17 +101,17 @@ def test_the_line_pivot_lever_is_the_mean_distance_along_the_line(a: float, L: f
 
 
 def test_groove_contact_lines_and_a_part_too_big_for_the_groove() -> None:
-    assert groove_contact(0.01, math.pi) == (0.0, 1.0, 0.0)  # flat pads: the flat-pad model
-    a, c, t = groove_contact(0.005, math.radians(90.0))  # a 10 mm peg sits in the 90° V
+    assert gk.groove_contact(0.01, math.pi) == (0.0, 1.0, 0.0)  # flat pads: the flat-pad model
+    a, c, t = gk.groove_contact(0.005, math.radians(90.0))  # a 10 mm peg sits in the 90° V
     assert a == pytest.approx(0.005 * math.sin(math.pi / 4)) and c == pytest.approx(math.cos(math.pi / 4))
     assert t == pytest.approx(1.0)
-    a, c, t = groove_contact(0.03, math.radians(90.0))  # a 60 mm peg rests on the pad's edges
+    a, c, t = gk.groove_contact(0.03, math.radians(90.0))  # a 60 mm peg rests on the pad's edges
     assert a == gk.PAD_HALF_X_M and math.sqrt(1 - c * c) == pytest.approx(gk.PAD_HALF_X_M / 0.03)
 
 
 def _groove_block(mu: float, fg: float, r: float, groove_deg: float) -> np.ndarray:
     blk = _block(mu, fg, 2 * r)
-    blk[gk.P_GA], blk[gk.P_GCOS], blk[gk.P_GTAN] = groove_contact(r, math.radians(groove_deg))
+    blk[gk.P_GA], blk[gk.P_GCOS], blk[gk.P_GTAN] = gk.groove_contact(r, math.radians(groove_deg))
     return blk
 
 

@@ -221,6 +221,20 @@ def load_from_rows(efc_force: np.ndarray, eq_active: np.ndarray, blk: np.ndarray
     return True
 
 
+def groove_contact(radius_m: float, groove_rad: float) -> tuple[float, float, float]:
+    """Where a round part of ``radius_m`` touches a pad with a V-groove of included angle
+    ``groove_rad``: the contact lines' offset a from the pad's centre line and cos β, tan β of
+    their normals' lean off the pad normal. The walls' normals lean β = (π − angle)/2; a part too
+    big for the groove rests on its edges, the pad's sides at ±``PAD_HALF_X_M`` (then the normal
+    is radial: sin β = a / r). (0, 1, 0) for flat pads: the grasp's flat-pad model."""
+    if groove_rad >= math.pi - 1e-9 or radius_m <= 0.0:
+        return 0.0, 1.0, 0.0
+    beta = 0.5 * (math.pi - groove_rad)
+    a = min(radius_m * math.sin(beta), PAD_HALF_X_M)
+    beta = math.asin(a / radius_m)
+    return a, math.cos(beta), math.tan(beta)
+
+
 @nb.njit(**_JIT)
 def line_pivot_lever(a: float, L: float) -> float:
     """The mean distance from the patch centre of a contact line of length ``L`` at lateral

@@ -8,7 +8,7 @@ and object whose set-point slips when the load exceeds what friction at that for
 the object can slide, turn in the hand or fall out (then the fingers close on nothing and the
 grasp is lost); opening the gripper releases it. The fingertips are flat pads (the Franka Hand's
 own) or pads with a V-groove (``pad_groove_rad``, set from the scene parameter ``pad_groove_deg``),
-which seat a round part on two lines per pad (`groove_contact`).
+which seat a round part on two lines per pad (:func:`mios.body.grasp.groove_contact`).
 """
 
 from __future__ import annotations
@@ -32,20 +32,6 @@ SPEED_MAX_MPS = 0.1
 STALL_SPEED_MPS = 0.002
 STALL_CYCLES = 30
 FINGER_COUPLING_SOLREF = (0.004, 1.0)
-
-
-def groove_contact(radius_m: float, groove_rad: float) -> tuple[float, float, float]:
-    """Where a round part of ``radius_m`` touches a pad with a V-groove of included angle
-    ``groove_rad``: the contact lines' offset a from the pad's centre line and cos β, tan β of
-    their normals' lean off the pad normal. The walls' normals lean β = (π − angle)/2; a part too
-    big for the groove rests on its edges, the pad's sides at ±``PAD_HALF_X_M`` (then the normal
-    is radial: sin β = a / r). (0, 1, 0) for flat pads: the grasp's flat-pad model."""
-    if groove_rad >= math.pi - 1e-9 or radius_m <= 0.0:
-        return 0.0, 1.0, 0.0
-    beta = 0.5 * (math.pi - groove_rad)
-    a = min(radius_m * math.sin(beta), gk.PAD_HALF_X_M)
-    beta = math.asin(a / radius_m)
-    return a, math.cos(beta), math.tan(beta)
 
 
 class SimGripper:
@@ -114,7 +100,14 @@ class SimGripper:
         q, (i, j) = self._qpos, self._qij
         return float(q[i] + q[j])
 
-    def reset(self, width_m: float, grasped: str | None, grasp_force_N: float = GRIPPER_FORCE_MAX_N) -> None:
+    def reset(
+        self,
+        width_m: float,
+        grasped: str | None,
+        grasp_force_N: float = GRIPPER_FORCE_MAX_N,
+        pad_groove_rad: float = math.pi,
+    ) -> None:
+        self.pad_groove_rad = pad_groove_rad
         half = width_m / 2
         self.d.qpos[self._q[0]] = half
         self.d.qpos[self._q[1]] = half
@@ -204,7 +197,7 @@ class SimGripper:
         prm[gk.P_X0], prm[gk.P_X1], prm[gk.P_Z0], prm[gk.P_Z1] = x0, x1, z0, z1
         prm[gk.P_LINE] = gk.LINE_CONTACT_WIDTH_M if line else 0.0
         if line:
-            groove = groove_contact(0.5 * (x1 - x0), self.pad_groove_rad)
+            groove = gk.groove_contact(0.5 * (x1 - x0), self.pad_groove_rad)
             prm[gk.P_GA], prm[gk.P_GCOS], prm[gk.P_GTAN] = groove
         # the body's load compensation is a fictitious force on the object: the fingers carry it
         prm[gk.P_WEIGHT] = (

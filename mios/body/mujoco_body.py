@@ -156,8 +156,12 @@ class MujocoBody:
         self.placement = self.scene.place(m, d, self._params, rng)
         init = self.scene.initial(self._params)
         d.qpos[self._qadr] = init.q
-        self.gripper_sim.pad_groove_rad = math.radians(self._params["pad_groove_deg"])
-        self.gripper_sim.reset(init.gripper_width_m, init.grasped, init.grasp_force_N)
+        self.gripper_sim.reset(
+            init.gripper_width_m,
+            init.grasped,
+            init.grasp_force_N,
+            pad_groove_rad=math.radians(self._params["pad_groove_deg"]),
+        )
         self._error = None
         self._brakes = False
         d.eq_active[self._brake_eq] = 0
